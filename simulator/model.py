@@ -1,0 +1,113 @@
+"""The assembled vehicle–track system: DOFs, M, C, K and the gravity load of eq. (14).
+
+DOFs (displacements down positive): 0 car body m_bg4, 1 bogie m_bg3, 2 wheelset m_bg2,
+3 mass in contact m_bg1, 4 wheel rotation φ (rolling sense positive), then the track
+(:mod:`simulator.track`). The vehicle and the track are coupled only through the nonlinear
+contact, so [M], [C] and [K] hold no vehicle–track terms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from simulator.hertz import hertz_constant
+from simulator.params import GRAVITY, Case, VehicleParams
+from simulator.track import TrackLayout, _Assembler, assemble_track, track_layout
+
+FloatArray = NDArray[np.float64]
+
+CAR_BODY, BOGIE, WHEELSET, CONTACT_MASS, ROTATION = range(5)
+VEHICLE_DOFS = 5
+MASS_NAMES = ("car_body", "bogie", "wheelset", "contact_mass")
+
+
+def vehicle_matrices(vehicle: VehicleParams) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """M, C, K (5×5) of the four-mass chain and the wheel's rotation (Fig. 4, Table A1)."""
+    asm_m, asm_c, asm_k = _Assembler(), _Assembler(), _Assembler()
+    for dof, mass in enumerate(vehicle.masses):
+        asm_m.diagonal(np.array([dof]), mass)
+    asm_m.diagonal(np.array([ROTATION]), vehicle.i_wy)
+    springs = (vehicle.k_bg34, vehicle.k_bg23, vehicle.k_bg12)
+    dampers = vehicle.link_dampers()
+    for upper, (kk, cc) in enumerate(zip(springs, dampers, strict=True)):
+        asm_k.link(np.array([upper]), np.array([upper + 1]), kk)
+        asm_c.link(np.array([upper]), np.array([upper + 1]), cc)
+    n = VEHICLE_DOFS
+    return (
+        asm_m.matrix(n).toarray(),
+        asm_c.matrix(n).toarray(),
+        asm_k.matrix(n).toarray(),
+    )
+
+
+def vehicle_static_deflections(vehicle: VehicleParams) -> FloatArray:
+    """Static compressions of the three links (m4–m3, m3–m2, m2–m1) under gravity [m].
+
+    Each link carries the weight of the masses above it: W4/k_bg34, (W4+W3)/k_bg23,
+    (W4+W3+W2)/k_bg12.
+    """
+    weights = np.array(vehicle.masses[:3]) * GRAVITY
+    carried = np.cumsum(weights)
+    return carried / np.array([vehicle.k_bg34, vehicle.k_bg23, vehicle.k_bg12])
+
+
+@dataclass
+class SystemModel:
+    """Linear part of eq. (14) for one case and the data the contact needs."""
+
+    case: Case
+    layout: TrackLayout
+    mass: sp.csr_matrix
+    damping: sp.csr_matrix
+    stiffness: sp.csr_matrix
+    gravity: FloatArray
+    c_h: float
+
+    @property
+    def n_dofs(self) -> int:
+        return self.mass.shape[0]
+
+    @classmethod
+    def build(cls, case: Case) -> SystemModel:
+        layout = track_layout(case.track, VEHICLE_DOFS)
+        n = VEHICLE_DOFS + layout.n_dofs
+        m_t, c_t, k_t = assemble_track(case.track, layout, n)
+        m_v, c_v, k_v = vehicle_matrices(case.vehicle)
+        pad = sp.csr_matrix((n - VEHICLE_DOFS, n - VEHICLE_DOFS))
+
+        def full(vehicle_block: FloatArray, track_part: sp.csr_matrix) -> sp.csr_matrix:
+            return (sp.block_diag([sp.csr_matrix(vehicle_block), pad]) + track_part).tocsr()
+
+        gravity = np.zeros(n)
+        gravity[:4] = np.array(case.vehicle.masses) * GRAVITY
+        gravity[ROTATION] = case.vehicle.drive_torque
+        contact = case.contact
+        c_h = contact.c_h or hertz_constant(
+            wheel_radius=case.wheel.r_w,
+            rail_crown_radius=case.track.rail_crown_radius,
+            e_wheel=contact.e_w,
+            nu_wheel=contact.nu_w,
+            e_rail=case.track.e_r,
+            nu_rail=case.track.nu_r,
+            wheel_transverse_radius=contact.wheel_transverse_radius,
+        )
+        return cls(
+            case=case,
+            layout=layout,
+            mass=full(m_v, m_t),
+            damping=full(c_v, c_t),
+            stiffness=full(k_v, k_t),
+            gravity=gravity,
+            c_h=c_h,
+        )
+
+    def pad_forces(self, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Force in every rail pad, compression positive [N] (rows: time if q is 2-D)."""
+        tr = self.case.track
+        rail_w = self.layout.rail[self.layout.sleeper_node, 0]
+        sl = self.layout.sleeper
+        return tr.k_pad * (q[..., rail_w] - q[..., sl]) + tr.c_pad * (v[..., rail_w] - v[..., sl])

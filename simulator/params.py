@@ -1,0 +1,394 @@
+"""Model parameters of the vehicle–track system, with the scale paper's Appendix A as defaults.
+
+Every quantity is SI inside the code (m, s, N, kg, rad). The field names follow the paper's
+notation (``m_bg4``, ``k_s01``, …) so that a reader can check them against Table A1; the unit and
+the meaning of each field are in its description, and ``scalewatch simulate --print-params``
+prints them all.
+
+The open choices of the paper (damper placement, contact damping law, friction regularisation,
+Hertz-constant inputs, scale layer parameters) are parameters here; their defaults and the reasons
+for them are in ``docs/model.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+GRAVITY = 9.81
+"""Standard gravity used for the static wheel load [m/s²]."""
+
+
+def _q(default: Any, unit: str, description: str, **kwargs: Any) -> Any:
+    """A parameter field: its default, its unit and what it is."""
+    return Field(default, description=description, json_schema_extra={"unit": unit}, **kwargs)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class VehicleParams(_Model):
+    """Quarter-car chain of four masses over one wheel (Fig. 4 and Table A1 of the scale paper)."""
+
+    m_bg4: float = _q(8743.0, "kg", "1/8 car body mass", gt=0)
+    m_bg3: float = _q(700.0, "kg", "1/4 bogie mass", gt=0)
+    m_bg2: float = _q(640.0, "kg", "1/2 wheelset mass (without the mass in contact)", gt=0)
+    m_bg1: float = _q(110.0, "kg", "mass in contact with the rail", gt=0)
+    k_bg34: float = _q(2.55e6, "N/m", "stiffness of the car body suspension (m_bg4–m_bg3)", gt=0)
+    k_bg23: float = _q(6.5e6, "N/m", "stiffness of the bogie suspension (m_bg3–m_bg2)", gt=0)
+    k_bg12: float = _q(5.0e9, "N/m", "stiffness of the wheelset (m_bg2–m_bg1)", gt=0)
+    c_bg4: float = _q(10.0e3, "N·s/m", "damping coefficient of the car body", ge=0)
+    c_bg3: float = _q(100.0e3, "N·s/m", "damping coefficient of the bogie", ge=0)
+    c_bg2: float = _q(50.0e3, "N·s/m", "damping coefficient of the wheel set", ge=0)
+    c_bg1: float = _q(44.2e3, "N·s/m", "damping coefficient of the mass in contact", ge=0)
+    damper_layout: Literal["chain", "named"] = Field(
+        "chain",
+        description=(
+            "where the four dampers sit. 'chain': c_bg(i) joins m_bg(i) to m_bg(i+1) "
+            "(c_bg1 ∥ k_bg12, c_bg2 ∥ k_bg23, c_bg3 ∥ k_bg34; c_bg4 has no partner and is "
+            "unused). 'named': each damper beside the spring of the same name in Table A1 "
+            "(c_bg2 ∥ k_bg12 'wheel set', c_bg3 ∥ k_bg23 'bogie', c_bg4 ∥ k_bg34 'car body'; "
+            "c_bg1 unused). See docs/model.md."
+        ),
+    )
+    static_wheel_load: float | None = _q(
+        None,
+        "N",
+        "static wheel load; when given, the car-body mass m_bg4 is set so that gravity on the "
+        "four masses gives this load (empty or loaded wagon). None keeps Table A1's masses, "
+        "whose weight is 100 kN.",
+        gt=0,
+    )
+    i_wy: float = _q(65.0, "kg·m²", "mass moment of inertia of the wheel(set) about its axle Y")
+    drive_torque: float = _q(
+        0.0, "N·m", "torque applied to the wheel in the rolling sense (0: neither braked nor driven)"
+    )
+
+    @model_validator(mode="after")
+    def _load_is_reachable(self) -> VehicleParams:
+        if self.static_wheel_load is not None:
+            lower = (self.m_bg3 + self.m_bg2 + self.m_bg1) * GRAVITY
+            if self.static_wheel_load <= lower:
+                raise ValueError(
+                    f"static_wheel_load {self.static_wheel_load:.0f} N is not above the weight of "
+                    f"bogie, wheelset and contact mass ({lower:.0f} N)"
+                )
+        return self
+
+    @property
+    def car_body_mass(self) -> float:
+        """The car-body mass actually used [kg] (adjusted for ``static_wheel_load``)."""
+        if self.static_wheel_load is None:
+            return self.m_bg4
+        return self.static_wheel_load / GRAVITY - (self.m_bg3 + self.m_bg2 + self.m_bg1)
+
+    @property
+    def masses(self) -> tuple[float, float, float, float]:
+        """(car body, bogie, wheelset, contact mass) [kg]."""
+        return (self.car_body_mass, self.m_bg3, self.m_bg2, self.m_bg1)
+
+    @property
+    def wheel_load(self) -> float:
+        """Static wheel load from gravity on the four masses [N]."""
+        return sum(self.masses) * GRAVITY
+
+    def link_dampers(self) -> tuple[float, float, float]:
+        """Damping of the links (m4–m3, m3–m2, m2–m1) under ``damper_layout`` [N·s/m]."""
+        if self.damper_layout == "chain":
+            return (self.c_bg3, self.c_bg2, self.c_bg1)
+        return (self.c_bg4, self.c_bg3, self.c_bg2)
+
+
+class TrackParams(_Model):
+    """Rail on pads, sleepers and a three-layer roadbed (Table A1 of the scale paper)."""
+
+    n_sleepers: int = _q(60, "-", "number of sleepers of the modelled track", ge=8)
+    l_sl: float = _q(0.5435, "m", "spacing between the sleeper centres", gt=0)
+    elements_per_bay: int = _q(10, "-", "rail finite elements between two sleepers", ge=2)
+    e_r: float = _q(206e9, "Pa", "elastic modulus of the rail", gt=0)
+    j_ry: float = _q(
+        3.54e-5,
+        "m⁴",
+        "second moment of area of the rail for vertical bending (the paper's X is vertical, "
+        "so this is its J_RY)",
+        gt=0,
+    )
+    j_rz: float = _q(5.69e-6, "m⁴", "second moment of area for lateral bending (not used)", gt=0)
+    m_r: float = _q(65.0, "kg/m", "rail mass per metre", gt=0)
+    a_r: float = _q(82.9e-4, "m²", "cross-sectional area of the rail", gt=0)
+    rho_r: float = _q(7850.0, "kg/m³", "rail density (m_r ≈ rho_r·a_r)", gt=0)
+    nu_r: float = _q(0.30, "-", "Poisson's ratio of the rail", gt=-1, lt=0.5)
+    rail_crown_radius: float = _q(
+        0.300,
+        "m",
+        "transverse radius of the rail crown (R65 rail head, 300 mm, GOST R 51685)",
+        gt=0,
+    )
+    k_pad: float = _q(140e6, "N/m", "pad stiffness", gt=0)
+    c_pad: float = _q(45e3, "N·s/m", "pad damping", ge=0)
+    m_sl: float = _q(140.0, "kg", "sleeper mass (the half under one rail)", gt=0)
+    b_sl: float = _q(0.15, "m", "sleeper width (not used by the vertical model)", gt=0)
+    h_sl: float = _q(0.12, "m", "sleeper height (not used by the vertical model)", gt=0)
+    m_s1: float = _q(800.0, "kg", "soil mass under one sleeper (layer 1, bottom)", gt=0)
+    m_s2: float = _q(465.0, "kg", "subballast mass under one sleeper (layer 2)", gt=0)
+    m_s3: float = _q(200.0, "kg", "ballast mass under one sleeper (layer 3, top)", gt=0)
+    k_s01: float = _q(180e6, "N/m", "stiffness ground–soil", gt=0)
+    k_s12: float = _q(170e6, "N/m", "stiffness soil–subballast", gt=0)
+    k_s23: float = _q(160e6, "N/m", "stiffness subballast–ballast", gt=0)
+    k_s34: float = _q(150e6, "N/m", "stiffness ballast–sleeper", gt=0)
+    c_s01: float = _q(90e3, "N·s/m", "damping ground–soil", ge=0)
+    c_s12: float = _q(70e3, "N·s/m", "damping soil–subballast", ge=0)
+    c_s23: float = _q(60e3, "N·s/m", "damping subballast–ballast", ge=0)
+    c_s34: float = _q(50e3, "N·s/m", "damping ballast–sleeper", ge=0)
+    k_s11: float = _q(15e6, "N/m", "shear stiffness between soil masses of adjacent sleepers", ge=0)
+    k_s22: float = _q(16e6, "N/m", "shear stiffness between adjacent subballast masses", ge=0)
+    k_s33: float = _q(17e6, "N/m", "shear stiffness between adjacent ballast masses", ge=0)
+    c_s11: float = _q(10e3, "N·s/m", "shear damping between adjacent soil masses", ge=0)
+    c_s22: float = _q(13e3, "N·s/m", "shear damping between adjacent subballast masses", ge=0)
+    c_s33: float = _q(15e3, "N·s/m", "shear damping between adjacent ballast masses", ge=0)
+
+    @property
+    def length(self) -> float:
+        """Length of the modelled rail, first to last sleeper [m]."""
+        return (self.n_sleepers - 1) * self.l_sl
+
+    def sleeper_position(self, number: int) -> float:
+        """Track position of sleeper ``number`` (numbered from 1 at x = 0) [m]."""
+        return (number - 1) * self.l_sl
+
+
+class ContactParams(_Model):
+    """Wheel–rail line contact: Hertz normal law, damping, friction (Appendix A)."""
+
+    e_w: float = _q(210e9, "Pa", "elastic modulus of the wheel", gt=0)
+    nu_w: float = _q(0.30, "-", "Poisson's ratio of the wheel", gt=-1, lt=0.5)
+    wheel_transverse_radius: float | None = _q(
+        None, "m", "transverse radius of the wheel tread; None: conical tread (infinite)", gt=0
+    )
+    c_h: float | None = _q(
+        None,
+        "N/m^1.5",
+        "Hertz constant of F = C_H·δ^1.5; None: from E, ν, the wheel radius, the tread and the "
+        "rail crown radius (exact Hertz theory, docs/model.md)",
+        gt=0,
+    )
+    damping_law: Literal["flores", "lankarani_nikravesh", "none"] = Field(
+        "flores",
+        description=(
+            "hysteretic contact damping: 'flores' (Flores et al. 2011, χ = 8(1−e)/(5e)), "
+            "'lankarani_nikravesh' (1990, χ = 3(1−e²)/4) or 'none'"
+        ),
+    )
+    restitution: float = _q(0.65, "-", "coefficient of restitution e", gt=0, le=1)
+    penetration_velocity_max: float = _q(
+        10.0, "m/s", "maximal penetration velocity (the damping law's reference velocity)", gt=0
+    )
+    contact_length: float = _q(
+        0.100, "m", "length of the contact line; lengthened where a defect needs it", gt=0
+    )
+    element_length_max: float = _q(1.0e-4, "m", "largest contact element length", gt=0)
+    n_elements_min: int = _q(1000, "-", "fewest contact elements over the contact line", ge=10)
+    mu_x0: float = _q(0.14, "-", "friction coefficient at zero slip", ge=0)
+    mu_x: float = _q(0.11, "-", "friction coefficient at large slip", ge=0)
+    gamma_v: float = _q(-2.5, "s/m", "decay rate of friction with slip speed", le=0)
+    k_s: float = _q(800.0, "s/m", "slope of the regularised sign of the slip speed", gt=0)
+    friction_regularisation: Literal["atan", "tanh"] = Field(
+        "atan",
+        description="regularised sign of the slip speed: (2/π)·atan(k_s·v_s) or tanh(k_s·v_s)",
+    )
+
+
+class LayerParams(_Model):
+    """One superellipse layer of a metal scale, relative to the scale's length (eq. 7)."""
+
+    half_length: float = _q(0.5, "L", "half-length b_Pk as a fraction of the scale length L", gt=0)
+    centre: float = _q(0.0, "L", "centre offset Z_CPk0 as a fraction of L")
+    height: float = _q(1.0, "-", "relative height α_k (scaled together to reach h_max)", ge=0)
+    n_z: float = _q(2.0, "-", "exponent n_ZPk along the scale", gt=0)
+    n_x: float = _q(2.0, "-", "exponent n_XPk of the height (outer exponent 1/n_X)", gt=0)
+
+
+def _default_layers() -> tuple[LayerParams, ...]:
+    return (
+        # base layer: the whole scale length, on the chord AB; n_x = 1 makes it a parabola,
+        # the wheel arc's own shape, so that it carries the sagitta (docs/model.md)
+        LayerParams(half_length=0.50, centre=0.00, height=1.0, n_z=2.0, n_x=1.0),
+        LayerParams(half_length=0.34, centre=0.04, height=0.6, n_z=2.0, n_x=2.0),
+        LayerParams(half_length=0.18, centre=0.08, height=0.5, n_z=2.0, n_x=2.0),
+    )
+
+
+class ScaleDefect(_Model):
+    """A multi-layer metal scale on the tread (eqs 7–13 of the scale paper, corrected)."""
+
+    kind: Literal["scale"] = "scale"
+    height: float = _q(2.0e-3, "m", "maximum height h_max above the nominal radius", gt=0)
+    length: float = _q(0.100, "m", "length L = 2·b_P1 along the tread", gt=0)
+    angle: float = _q(
+        0.0,
+        "rad",
+        "wheel rotation from the start until the scale's centre C_P is at the bottom",
+        ge=0,
+    )
+    layers: tuple[LayerParams, ...] = Field(default_factory=_default_layers, min_length=1)
+    n_zc: float = _q(4.0, "-", "exponent nzc of the alignment function Φ (eq. 12)", gt=0)
+    n_points: int = _q(201, "-", "points N_P of the quadratic profile over the scale (eqs 3–6)")
+
+    @model_validator(mode="after")
+    def _base_layer_spans_scale(self) -> ScaleDefect:
+        if self.n_points < 3 or self.n_points % 2 == 0:
+            raise ValueError("n_points must be odd and at least 3 (quadratic elements)")
+        if abs(self.layers[0].half_length - 0.5) > 1e-12 or self.layers[0].centre != 0.0:
+            raise ValueError("layer 1 spans the whole scale: half_length 0.5, centre 0")
+        return self
+
+
+class FlatDefect(_Model):
+    """A wheel flat: fresh (sharp chord) or worn (rounded, depth L²/16R)."""
+
+    kind: Literal["flat"] = "flat"
+    length: float = _q(0.060, "m", "flat length L along the tread", gt=0)
+    shape: Literal["fresh", "worn"] = Field(
+        "worn", description="'fresh': sharp-edged chord; 'worn': rounded, depth L²/(16·R_W)"
+    )
+    angle: float = _q(0.0, "rad", "wheel rotation from the start until the flat's centre is down")
+
+
+Defect = Annotated[ScaleDefect | FlatDefect, Field(discriminator="kind")]
+
+
+class WheelParams(_Model):
+    """Nominal wheel and its defects."""
+
+    r_w: float = _q(0.495, "m", "nominal wheel radius R_W", gt=0.2, lt=0.7)
+    defects: tuple[Defect, ...] = Field(default=(), description="scales and flats on the tread")
+    representation: Literal["exact", "fourier"] = Field(
+        "exact",
+        description="'exact': the generated profile; 'fourier': truncated to n_harmonics "
+        "as in the paper (NH = 401)",
+    )
+    n_harmonics: int = _q(401, "-", "harmonics of the Fourier representation", ge=1)
+    table_points: int = _q(
+        2**17,
+        "-",
+        "points of the tabulated radius over one revolution (uniform in θ)",
+        ge=1024,
+        multiple_of=256,
+    )
+
+
+class SolverParams(_Model):
+    """Newmark + Newton–Raphson time integration (eqs 14–17)."""
+
+    dt: float = _q(5e-6, "s", "integration time step Δt", gt=0)
+    duration: float = _q(1.7, "s", "simulated time", gt=0)
+    beta: float = _q(0.25, "-", "Newmark β", gt=0)
+    gamma: float = _q(0.5, "-", "Newmark γ", gt=0)
+    tolerance: float = _q(
+        1e-10, "m", "Newton–Raphson tolerance on the residual (rotations × R_W or × element)", gt=0
+    )
+    max_iterations: int = _q(50, "-", "Newton–Raphson iterations before giving up", ge=1)
+    output_rate: float | None = _q(
+        20000.0, "Hz", "rate of the recorded time series; None records every step", gt=0
+    )
+    pressure_rate: float = _q(
+        1000.0, "Hz", "rate of the recorded contact-pressure distribution", gt=0
+    )
+
+
+class Case(_Model):
+    """One simulator run: vehicle, track, contact, wheel and its defects, speed and solver."""
+
+    speed: float = _q(40 / 3.6, "m/s", "vehicle speed V", gt=0)
+    wheel_start: float = _q(
+        10 * 0.5435, "m", "track position of the wheel centre at t = 0 (sleeper 1 at x = 0)"
+    )
+    vehicle: VehicleParams = Field(default_factory=VehicleParams)
+    track: TrackParams = Field(default_factory=TrackParams)
+    contact: ContactParams = Field(default_factory=ContactParams)
+    wheel: WheelParams = Field(default_factory=WheelParams)
+    solver: SolverParams = Field(default_factory=SolverParams)
+
+    @model_validator(mode="after")
+    def _wheel_stays_on_track(self) -> Case:
+        margin = 5 * self.track.l_sl
+        end = self.wheel_start + self.speed * self.solver.duration
+        if self.wheel_start < margin or end > self.track.length - margin:
+            raise ValueError(
+                f"the wheel runs from x = {self.wheel_start:.2f} m to {end:.2f} m, but it must "
+                f"stay at least 5 bays ({margin:.2f} m) inside the {self.track.length:.2f} m "
+                f"track: add sleepers (track.n_sleepers) or shorten the run"
+            )
+        return self
+
+
+def impact_placement(
+    *,
+    speed: float,
+    r_w: float,
+    track: TrackParams,
+    bay: int,
+    fraction: float,
+    time: float,
+) -> tuple[float, float]:
+    """Start position and defect angle so that the defect is at the bottom at ``time``.
+
+    The defect's centre reaches the contact at track position ``x = x(sleeper bay) +
+    fraction·l_sl`` (``bay`` k lies between sleepers k and k+1) at time ``time``, under nominal
+    rolling (Ω = V/R_W). Returns ``(wheel_start, angle)`` with ``angle`` in [0, 2π).
+    """
+    x_impact = track.sleeper_position(bay) + fraction * track.l_sl
+    wheel_start = x_impact - speed * time
+    angle = math.fmod(speed * time / r_w, 2 * math.pi)
+    return wheel_start, angle
+
+
+def paper_case(
+    *,
+    speed_kmh: float = 40.0,
+    height_mm: float = 2.0,
+    length_mm: float = 100.0,
+    load_kn: float | None = None,
+    defect: Literal["scale", "flat", "healthy"] = "scale",
+    impact_bay: int = 44,
+    impact_fraction: float = 0.5,
+    impact_time: float = 1.637,
+    duration: float = 1.7,
+    dt: float = 5e-6,
+    n_sleepers: int = 60,
+) -> Case:
+    """The paper's case: h_max = 2 mm, L = 100 mm, 100 kN, R_W = 0.495 m, 40 km/h, 1.7 s.
+
+    The scale is placed so that one of its impacts (about every 0.28 s at 40 km/h) falls between
+    sleepers 44 and 45 near t = 1.637 s, as in the paper's Fig. 11.
+    """
+    speed = speed_kmh / 3.6
+    track = TrackParams(n_sleepers=n_sleepers)
+    wheel = WheelParams()
+    start, angle = impact_placement(
+        speed=speed,
+        r_w=wheel.r_w,
+        track=track,
+        bay=impact_bay,
+        fraction=impact_fraction,
+        time=impact_time,
+    )
+    defects: tuple[Defect, ...]
+    if defect == "scale":
+        defects = (ScaleDefect(height=height_mm * 1e-3, length=length_mm * 1e-3, angle=angle),)
+    elif defect == "flat":
+        defects = (FlatDefect(length=length_mm * 1e-3, angle=angle),)
+    else:
+        defects = ()
+    vehicle = VehicleParams(static_wheel_load=None if load_kn is None else load_kn * 1e3)
+    return Case(
+        speed=speed,
+        wheel_start=start,
+        vehicle=vehicle,
+        track=track,
+        wheel=WheelParams(defects=defects),
+        solver=SolverParams(dt=dt, duration=duration),
+    )

@@ -1,0 +1,274 @@
+"""What a run records, its summary, and the self-describing result file (.npz).
+
+The file is a NumPy ``.npz`` archive: one array per channel and a ``metadata`` entry, a JSON
+document with the case, the code version, the case hash, the contact discretisation and, for
+every array, its unit and meaning (docs/results.md).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simulator.model import MASS_NAMES, ROTATION
+
+if TYPE_CHECKING:
+    from simulator.contact import ContactState
+    from simulator.solver import Simulation
+
+FloatArray = NDArray[np.float64]
+FORMAT = "scalewatch-simulation"
+FORMAT_VERSION = 1
+LOADED_FRACTION = 0.10
+IMPACT_WINDOW_S = 2e-3
+
+CHANNELS: dict[str, tuple[str, str]] = {
+    "time": ("s", "time of each recorded sample"),
+    "wheel_x": ("m", "track position of the wheel centre (sleeper 1 at x = 0)"),
+    "normal_force": ("N", "contact normal force F_N (sum over the contact line)"),
+    "friction_force": ("N", "contact friction force F_T (sum over the contact line)"),
+    "slip_speed": ("m/s", "slip speed V − Ω·ρ, averaged over the contact weighted by force"),
+    "omega": ("rad/s", "angular velocity Ω of the wheel (rolling sense)"),
+    "omega_dot": ("rad/s²", "angular acceleration Ω̇ of the wheel"),
+    "radius": ("m", "wheel radius at the contact (force-weighted; bottom point without contact)"),
+    "displacement": ("m", "displacement of car body, bogie, wheelset, contact mass (down +)"),
+    "velocity": ("m/s", "velocity of car body, bogie, wheelset, contact mass (down +)"),
+    "acceleration": ("m/s²", "acceleration of car body, bogie, wheelset, contact mass (down +)"),
+    "pad_force": ("N", "force in every rail pad (columns: sleepers 1…n), compression +"),
+    "sleeper_x": ("m", "track position of each sleeper"),
+    "pressure_time": ("s", "times of the contact-pressure snapshots"),
+    "pressure_xi": ("m", "offset of each contact element ahead of the wheel centre"),
+    "pressure": ("N/m", "contact pressure per unit length of every element at pressure_time"),
+    "pressure_at_peak": ("N/m", "contact pressure distribution at the peak normal force"),
+}
+
+
+def case_hash(case_json: str) -> str:
+    """SHA-256 of the canonical JSON of a case: the identity of a run."""
+    return hashlib.sha256(case_json.encode()).hexdigest()
+
+
+def code_version() -> str:
+    """Version of the installed scalewatch package."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("scalewatch")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+@dataclass
+class Result:
+    """Recorded time series, exact per-step peaks and the run's metadata."""
+
+    arrays: dict[str, FloatArray]
+    peaks: dict[str, Any]
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> FloatArray:
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    def loaded_sleepers(self) -> tuple[int, int, int]:
+        """(most loaded sleeper number, loaded sleepers before it, after it) at the impact.
+
+        Within ±2 ms of the largest recorded pad force, the sleepers on each side of the most
+        loaded one, contiguous, whose peak pad force exceeds 10 % of the largest.
+        """
+        pads = self.arrays["pad_force"]
+        t = self.arrays["time"]
+        k = int(np.unravel_index(np.argmax(pads), pads.shape)[0])
+        window = np.abs(t - t[k]) <= IMPACT_WINDOW_S
+        peak = pads[window].max(axis=0)
+        top = int(np.argmax(peak))
+        loaded = peak > LOADED_FRACTION * peak[top]
+        before = 0
+        while top - before - 1 >= 0 and loaded[top - before - 1]:
+            before += 1
+        after = 0
+        while top + after + 1 < len(peak) and loaded[top + after + 1]:
+            after += 1
+        return top + 1, before, after
+
+    def summary(self) -> dict[str, Any]:
+        """The figures ``scalewatch simulate --json`` prints (kN, m/s, m/s², s)."""
+        p = self.peaks
+        _, before, after = self.loaded_sleepers()
+        return {
+            "peak_contact_force_kn": p["normal_force"] / 1e3,
+            "peak_friction_force_kn": p["friction_force"] / 1e3,
+            "peak_slip_speed_m_s": p["slip_speed"],
+            "peak_pad_force_kn": p["pad_force"] / 1e3,
+            "loaded_sleepers_each_side": max(before, after),
+            "peak_acceleration_m_s2": {name: p["acceleration"][i] for i, name in enumerate(MASS_NAMES)},
+            "impact_time_s": p["normal_force_time"],
+            "impact_bay": p["impact_bay"],
+            "steps": self.metadata["steps"],
+            "wall_time_s": self.metadata["wall_time_s"],
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result file (.npz) with its metadata and channel descriptions."""
+        path = Path(path)
+        meta = dict(self.metadata)
+        meta["peaks"] = self.peaks
+        meta["channels"] = {
+            name: {"unit": CHANNELS[name][0], "description": CHANNELS[name][1]}
+            for name in self.arrays
+        }
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("wb") as fh:
+            np.savez_compressed(fh, metadata=np.array(json.dumps(meta)), **self.arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Result:
+        """Read a result file written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["metadata"]))
+            if meta.get("format") != FORMAT:
+                raise ValueError(f"{path} is not a {FORMAT} file")
+            arrays = {k: data[k] for k in data.files if k != "metadata"}
+        peaks = meta.pop("peaks")
+        meta.pop("channels", None)
+        return cls(arrays=arrays, peaks=peaks, metadata=meta)
+
+
+class ResultRecorder:
+    """Decimated time series plus exact running peaks, filled during the time loop."""
+
+    def __init__(self, sim: Simulation, n_steps: int) -> None:
+        sol = sim.case.solver
+        self.sim = sim
+        self.every = 1 if sol.output_rate is None else max(1, round(1 / (sol.output_rate * sol.dt)))
+        self.pressure_every = max(1, round(1 / (sol.pressure_rate * sol.dt)))
+        n_rec = n_steps // self.every + 1
+        n_pr = n_steps // self.pressure_every + 1
+        n_sl = sim.case.track.n_sleepers
+        n_el = sim.contact.n_elements
+        self.scalars = {
+            name: np.zeros(n_rec)
+            for name in (
+                "time",
+                "wheel_x",
+                "normal_force",
+                "friction_force",
+                "slip_speed",
+                "omega",
+                "omega_dot",
+                "radius",
+            )
+        }
+        self.vectors = {
+            "displacement": np.zeros((n_rec, 4)),
+            "velocity": np.zeros((n_rec, 4)),
+            "acceleration": np.zeros((n_rec, 4)),
+            "pad_force": np.zeros((n_rec, n_sl)),
+        }
+        self.pressure_time = np.zeros(n_pr)
+        self.pressure = np.zeros((n_pr, n_el), dtype=np.float32)
+        self.pressure_at_peak = np.zeros(n_el)
+        self.n_rec = 0
+        self.n_pr = 0
+        self.peaks: dict[str, Any] = {
+            "normal_force": 0.0,
+            "normal_force_time": 0.0,
+            "normal_force_x": 0.0,
+            "friction_force": 0.0,
+            "slip_speed": 0.0,
+            "acceleration": [0.0, 0.0, 0.0, 0.0],
+            "pad_force": 0.0,
+            "pad_force_time": 0.0,
+            "pad_force_sleeper": 0,
+        }
+        self._acc_peak = np.zeros(4)
+
+    def record(
+        self,
+        step: int,
+        t: float,
+        q: FloatArray,
+        v: FloatArray,
+        a: FloatArray,
+        state: ContactState,
+        force: bool = False,
+    ) -> None:
+        sim = self.sim
+        pads = sim.model.pad_forces(q, v)
+        pk = self.peaks
+        if state.normal_force > pk["normal_force"]:
+            pk["normal_force"] = state.normal_force
+            pk["normal_force_time"] = t
+            pk["normal_force_x"] = sim.wheel_x(t)
+            self.pressure_at_peak = state.element_force / sim.contact.element_length
+        pk["friction_force"] = max(pk["friction_force"], abs(state.friction_force))
+        pk["slip_speed"] = max(pk["slip_speed"], abs(state.slip_speed))
+        np.maximum(self._acc_peak, np.abs(a[:4]), out=self._acc_peak)
+        top = int(np.argmax(pads))
+        if pads[top] > pk["pad_force"]:
+            pk["pad_force"] = float(pads[top])
+            pk["pad_force_time"] = t
+            pk["pad_force_sleeper"] = top + 1
+        if force or step % self.every == 0:
+            i = self.n_rec
+            sc = self.scalars
+            sc["time"][i] = t
+            sc["wheel_x"][i] = sim.wheel_x(t)
+            sc["normal_force"][i] = state.normal_force
+            sc["friction_force"][i] = state.friction_force
+            sc["slip_speed"][i] = state.slip_speed
+            sc["omega"][i] = v[ROTATION]
+            sc["omega_dot"][i] = a[ROTATION]
+            sc["radius"][i] = state.radius
+            self.vectors["displacement"][i] = q[:4]
+            self.vectors["velocity"][i] = v[:4]
+            self.vectors["acceleration"][i] = a[:4]
+            self.vectors["pad_force"][i] = pads
+            self.n_rec += 1
+        if force or step % self.pressure_every == 0:
+            self.pressure_time[self.n_pr] = t
+            self.pressure[self.n_pr] = state.element_force / sim.contact.element_length
+            self.n_pr += 1
+
+    def finish(self, *, wall_time: float, steps: int) -> Result:
+        sim = self.sim
+        n, m = self.n_rec, self.n_pr
+        arrays: dict[str, FloatArray] = {k: v[:n] for k, v in self.scalars.items()}
+        arrays.update({k: v[:n] for k, v in self.vectors.items()})
+        arrays["sleeper_x"] = sim.model.layout.sleeper_x
+        arrays["pressure_time"] = self.pressure_time[:m]
+        arrays["pressure_xi"] = sim.contact.xi_elements
+        arrays["pressure"] = self.pressure[:m]
+        arrays["pressure_at_peak"] = self.pressure_at_peak
+        peaks = dict(self.peaks)
+        peaks["acceleration"] = [float(x) for x in self._acc_peak]
+        l_sl = sim.case.track.l_sl
+        x_peak = peaks["normal_force_x"]
+        peaks["impact_bay"] = int(np.floor(x_peak / l_sl)) + 1
+        peaks["impact_bay_fraction"] = float(x_peak / l_sl - np.floor(x_peak / l_sl))
+        case_json = sim.case.model_dump_json()
+        metadata = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "code_version": code_version(),
+            "case": json.loads(case_json),
+            "case_hash": case_hash(case_json),
+            "hertz_constant_n_m1_5": sim.model.c_h,
+            "line_stiffness_n_m2": sim.contact.k_l,
+            "contact_elements": sim.contact.n_elements,
+            "contact_element_length_m": sim.contact.element_length,
+            "dofs": sim.model.n_dofs,
+            "steps": steps,
+            "record_every_steps": self.every,
+            "wall_time_s": wall_time,
+        }
+        return Result(arrays=arrays, peaks=peaks, metadata=metadata)

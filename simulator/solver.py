@@ -1,0 +1,243 @@
+"""Run one case: static equilibrium, steady rolling, then Newmark + Newton–Raphson in time."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+
+from simulator.contact import ContactState, LineContact, StepGeometry
+from simulator.model import (
+    CONTACT_MASS,
+    ROTATION,
+    VEHICLE_DOFS,
+    SystemModel,
+    vehicle_static_deflections,
+)
+from simulator.newmark import BandedCholesky, NewmarkCoefficients
+from simulator.params import Case
+from simulator.results import Result, ResultRecorder
+from simulator.wheel import WheelProfile
+
+FloatArray = NDArray[np.float64]
+
+
+class ConvergenceError(RuntimeError):
+    """Newton–Raphson did not reach the tolerance in the allowed iterations."""
+
+
+@dataclass
+class Simulation:
+    """Everything built from a case before time stepping starts."""
+
+    case: Case
+    model: SystemModel
+    profile: WheelProfile
+    contact: LineContact
+
+    @classmethod
+    def build(cls, case: Case) -> Simulation:
+        model = SystemModel.build(case)
+        profile = WheelProfile.from_params(case.wheel)
+        contact = LineContact(
+            case.contact,
+            case.wheel,
+            profile,
+            model.c_h,
+            model.layout.element_length,
+            model.layout.rail,
+            CONTACT_MASS,
+            ROTATION,
+            case.speed,
+        )
+        return cls(case=case, model=model, profile=profile, contact=contact)
+
+    def wheel_x(self, t: float) -> float:
+        """Track position of the wheel centre at time t [m]."""
+        return self.case.wheel_start + self.case.speed * t
+
+    def _scale(self, dofs: NDArray[np.int64]) -> FloatArray:
+        """Weights that turn DOF increments into metres (wheel rotation × R_W, rail × element)."""
+        rail_rotation = np.isin(dofs, self.model.layout.rail[:, 1])
+        scale = np.where(rail_rotation, self.model.layout.element_length, 1.0)
+        return np.where(dofs == ROTATION, self.case.wheel.r_w, scale)
+
+    def static_equilibrium(self) -> FloatArray:
+        """Displacements at rest with the wheel at its start position (Newton on K·q = F_g + F_c).
+
+        The rotation DOF has no static stiffness and stays at 0.
+        """
+        model, case = self.model, self.case
+        n = model.n_dofs
+        keep = np.setdiff1d(np.arange(n), [ROTATION])
+        k_red = model.stiffness[keep][:, keep].tocsc()
+        f = model.gravity.copy()
+        f[ROTATION] = 0.0
+        x0 = self.wheel_x(0.0)
+        geom = self.contact.geometry(x0)
+        load = case.vehicle.wheel_load
+        # initial guess: the track under the wheel load as a point load, Hertz approach, springs
+        f_track = np.zeros(n)
+        point_dofs, point_forces = self.contact.rail_point_load(x0, load)
+        f_track[point_dofs] = point_forces
+        track = np.setdiff1d(keep, np.arange(VEHICLE_DOFS))
+        q = np.zeros(n)
+        k_tt = model.stiffness[track][:, track].tocsc()
+        q[track] = spla.spsolve(k_tt, f_track[track])
+        w_centre = float(point_forces @ q[point_dofs]) / load
+        z = w_centre + (load / model.c_h) ** (2.0 / 3.0)
+        d = vehicle_static_deflections(case.vehicle)
+        q[3] = z
+        q[2] = z + d[2]
+        q[1] = q[2] + d[1]
+        q[0] = q[1] + d[0]
+        position = {int(dof): i for i, dof in enumerate(keep)}
+        for _ in range(self.case.solver.max_iterations):
+            state = self.contact.evaluate(geom, q[geom.dofs], np.zeros(len(geom.dofs)), 0.0)
+            residual = model.stiffness @ q - f
+            residual[geom.dofs] -= state.q
+            s_idx = [position[int(dof)] for dof in geom.dofs if int(dof) != ROTATION]
+            s_loc = [i for i, dof in enumerate(geom.dofs) if int(dof) != ROTATION]
+            jac = sp.coo_matrix(
+                (
+                    -state.jacobian[np.ix_(s_loc, s_loc)].ravel(),
+                    (np.repeat(s_idx, len(s_idx)), np.tile(s_idx, len(s_idx))),
+                ),
+                shape=k_red.shape,
+            )
+            dq = spla.spsolve((k_red + jac).tocsc(), -residual[keep])
+            q[keep] += dq
+            if np.max(np.abs(dq)) < self.case.solver.tolerance:
+                return q
+        raise ConvergenceError("static equilibrium did not converge")
+
+    def steady_rolling_speed(self, q: FloatArray) -> float:
+        """Ω at which the contact gives no moment on the wheel at rest state q [rad/s]."""
+        geom = self.contact.geometry(self.wheel_x(0.0))
+        q_s = q[geom.dofs]
+        nominal = self.case.speed / self.case.wheel.r_w
+
+        def moment(omega: float) -> float:
+            v_s = np.zeros(len(geom.dofs))
+            v_s[1] = omega
+            return float(self.contact.evaluate(geom, q_s, v_s, 0.0).q[1]) + (
+                self.case.vehicle.drive_torque
+            )
+
+        lo, hi = 0.99 * nominal, 1.01 * nominal
+        if moment(lo) * moment(hi) > 0:
+            return nominal
+        return float(brentq(moment, lo, hi, xtol=1e-14))
+
+    def run(self, progress: Callable[[float], None] | None = None) -> Result:
+        """Integrate from static equilibrium over the case's duration."""
+        case, model = self.case, self.model
+        sol = case.solver
+        started = time.perf_counter()
+        nm = NewmarkCoefficients(dt=sol.dt, beta=sol.beta, gamma=sol.gamma)
+        a_eff = nm.effective_matrix(model.mass, model.damping, model.stiffness)
+        chol = BandedCholesky(a_eff)
+        n_steps = int(round(sol.duration / sol.dt))
+        q = self.static_equilibrium()
+        v = np.zeros(model.n_dofs)
+        v[ROTATION] = self.steady_rolling_speed(q)
+        a = np.zeros(model.n_dofs)
+        f = model.gravity
+        mass, damping = model.mass, model.damping
+        recorder = ResultRecorder(self, n_steps)
+        geom0 = self.contact.geometry(self.wheel_x(0.0))
+        state = self.contact.evaluate(geom0, q[geom0.dofs], v[geom0.dofs], nm.a1)
+        recorder.record(0, 0.0, q, v, a, state, force=True)
+        report_every = max(1, n_steps // 200)
+        cache: dict[str, object] = {}
+        for step in range(1, n_steps + 1):
+            t = step * sol.dt
+            rhs = f + mass @ (nm.a0 * q + nm.a2 * v + nm.a3 * a)
+            rhs += damping @ (nm.a1 * q + nm.a4 * v + nm.a5 * a)
+            q_star = chol.solve(rhs)
+            geom = self.contact.geometry(self.wheel_x(t))
+            if cache.get("key") != (geom.first_element, len(geom.dofs)):
+                previous = cache.get("dofs"), cache.get("forces")
+                columns = chol.inverse_columns(geom.dofs)
+                cache = {
+                    "key": (geom.first_element, len(geom.dofs)),
+                    "dofs": geom.dofs,
+                    "columns": columns,
+                    "g": columns[geom.dofs],
+                    "forces": _remap(previous[0], previous[1], geom.dofs),
+                    "scale": self._scale(geom.dofs),
+                }
+            columns, g = cache["columns"], cache["g"]
+            forces = cache["forces"]
+            trend = cache.get("trend")
+            guess = forces if trend is None else 2.0 * forces - trend
+            state = self._newton(geom, g, nm, q_star, q, v, a, guess, cache["scale"])
+            cache["trend"], cache["forces"] = forces, state.q
+            q_new = q_star + columns @ state.q
+            v_new = nm.velocity(q_new, q, v, a)
+            a_new = nm.acceleration(q_new, q, v, a)
+            q, v, a = q_new, v_new, a_new
+            recorder.record(step, t, q, v, a, state)
+            if progress is not None and step % report_every == 0:
+                progress(step / n_steps)
+        if progress is not None:
+            progress(1.0)
+        return recorder.finish(wall_time=time.perf_counter() - started, steps=n_steps)
+
+    def _newton(
+        self,
+        geom: StepGeometry,
+        g: FloatArray,
+        nm: NewmarkCoefficients,
+        q_star: FloatArray,
+        q: FloatArray,
+        v: FloatArray,
+        a: FloatArray,
+        forces_guess: FloatArray,
+        scale: FloatArray,
+    ) -> ContactState:
+        """Solve q_S = q*_S + G·F_S(q_S) by Newton–Raphson (eq. (17) condensed on S).
+
+        Starts from the previous step's contact forces; converged when the residual, in
+        metres (rotation times R_W), is below the tolerance.
+        """
+        dofs = geom.dofs
+        q_old, v_old, a_old = q[dofs], v[dofs], a[dofs]
+        q_s = q_star[dofs] + g @ forces_guess
+        tol = self.case.solver.tolerance
+        for _ in range(self.case.solver.max_iterations):
+            v_s = nm.velocity(q_s, q_old, v_old, a_old)
+            state = self.contact.evaluate(geom, q_s, v_s, nm.a1)
+            residual = q_s - q_star[dofs] - g @ state.q
+            if np.max(np.abs(residual) * scale) < tol:
+                return state
+            q_s = q_s - np.linalg.solve(np.eye(len(dofs)) - g @ state.jacobian, residual)
+        raise ConvergenceError(
+            f"Newton–Raphson did not converge in {self.case.solver.max_iterations} iterations "
+            f"(|residual| = {np.max(np.abs(residual) * scale):.3e} m); try a smaller dt"
+        )
+
+
+def _remap(
+    old_dofs: object, old_forces: object, new_dofs: NDArray[np.int64]
+) -> FloatArray:
+    """Carry contact forces from one DOF set S to the next (zero for new DOFs)."""
+    out = np.zeros(len(new_dofs))
+    if isinstance(old_dofs, np.ndarray) and isinstance(old_forces, np.ndarray):
+        where = {int(d): i for i, d in enumerate(old_dofs)}
+        for i, d in enumerate(new_dofs):
+            j = where.get(int(d))
+            if j is not None:
+                out[i] = old_forces[j]
+    return out
+
+
+def simulate(case: Case, progress: Callable[[float], None] | None = None) -> Result:
+    """Run ``case`` and return its :class:`~simulator.results.Result`."""
+    return Simulation.build(case).run(progress)

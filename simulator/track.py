@@ -1,0 +1,198 @@
+"""Track: Euler–Bernoulli rail elements on pads, sleepers and a three-layer roadbed.
+
+Vertical model, displacements positive downwards, measured from the unloaded track (the track's
+own weight is left out, as a tared pad-load sensor reports only what the train adds). Per sleeper
+i: a rail pad (k_pad, c_pad) between the rail node above the sleeper and the sleeper mass m_sl;
+under it ballast m_s3, subballast m_s2 and soil m_s1 in a vertical chain (k_s34, k_s23, k_s12,
+k_s01 to the ground) and joined by shear springs and dampers to the same layer under the
+neighbouring sleepers (k_s33, k_s22, k_s11). The rail ends are free, at the first and the last
+sleeper.
+
+DOFs are numbered along the track so that the matrices are banded: for every rail node its
+deflection w and rotation θ = dw/dx, and after the node above a sleeper that sleeper's four
+masses (sleeper, ballast, subballast, soil).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from simulator.params import TrackParams
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def beam_stiffness(ei: float, length: float) -> FloatArray:
+    """Euler–Bernoulli element stiffness for DOFs (w1, θ1, w2, θ2)."""
+    el = length
+    return (ei / el**3) * np.array(
+        [
+            [12, 6 * el, -12, 6 * el],
+            [6 * el, 4 * el**2, -6 * el, 2 * el**2],
+            [-12, -6 * el, 12, -6 * el],
+            [6 * el, 2 * el**2, -6 * el, 4 * el**2],
+        ]
+    )
+
+
+def beam_consistent_mass(mass_per_length: float, length: float) -> FloatArray:
+    """Consistent mass matrix of the Hermite beam element (w1, θ1, w2, θ2)."""
+    el = length
+    return (mass_per_length * el / 420.0) * np.array(
+        [
+            [156, 22 * el, 54, -13 * el],
+            [22 * el, 4 * el**2, 13 * el, -3 * el**2],
+            [54, 13 * el, 156, -22 * el],
+            [-13 * el, -3 * el**2, -22 * el, 4 * el**2],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class TrackLayout:
+    """DOF numbers of the track (global, starting at ``offset``)."""
+
+    rail: IntArray  # (n_nodes, 2): w, θ of each rail node
+    sleeper: IntArray  # (n_sleepers,)
+    ballast: IntArray  # m_s3
+    subballast: IntArray  # m_s2
+    soil: IntArray  # m_s1
+    sleeper_node: IntArray  # rail node above each sleeper
+    element_length: float
+    n_dofs: int  # number of track DOFs
+
+    @property
+    def sleeper_x(self) -> FloatArray:
+        """Track positions of the sleepers [m]."""
+        return self.sleeper_node * self.element_length
+
+
+def track_layout(track: TrackParams, offset: int) -> TrackLayout:
+    """Number the track's DOFs from ``offset`` in along-track order (banded matrices)."""
+    epb = track.elements_per_bay
+    n_nodes = (track.n_sleepers - 1) * epb + 1
+    rail = np.zeros((n_nodes, 2), dtype=np.int64)
+    sleeper_dofs = np.zeros((track.n_sleepers, 4), dtype=np.int64)
+    k = offset
+    for node in range(n_nodes):
+        rail[node] = (k, k + 1)
+        k += 2
+        if node % epb == 0:
+            sleeper_dofs[node // epb] = np.arange(k, k + 4)
+            k += 4
+    return TrackLayout(
+        rail=rail,
+        sleeper=sleeper_dofs[:, 0],
+        ballast=sleeper_dofs[:, 1],
+        subballast=sleeper_dofs[:, 2],
+        soil=sleeper_dofs[:, 3],
+        sleeper_node=np.arange(track.n_sleepers, dtype=np.int64) * epb,
+        element_length=track.l_sl / epb,
+        n_dofs=k - offset,
+    )
+
+
+class _Assembler:
+    """Collects (row, col, value) triplets of symmetric matrices."""
+
+    def __init__(self) -> None:
+        self.rows: list[IntArray] = []
+        self.cols: list[IntArray] = []
+        self.vals: list[FloatArray] = []
+
+    def block(self, dofs: IntArray, matrix: FloatArray) -> None:
+        rr, cc = np.meshgrid(dofs, dofs, indexing="ij")
+        self.rows.append(rr.ravel())
+        self.cols.append(cc.ravel())
+        self.vals.append(np.asarray(matrix, dtype=float).ravel())
+
+    def link(self, a: IntArray, b: IntArray | None, value: float) -> None:
+        """Springs or dampers of ``value`` between DOFs ``a`` and ``b`` (None: the ground)."""
+        a = np.atleast_1d(a)
+        ones = np.full(len(a), value)
+        self.rows.append(a)
+        self.cols.append(a)
+        self.vals.append(ones)
+        if b is not None:
+            b = np.atleast_1d(b)
+            self.rows.extend([b, a, b])
+            self.cols.extend([b, b, a])
+            self.vals.extend([ones, -ones, -ones])
+
+    def diagonal(self, dofs: IntArray, value: float) -> None:
+        self.rows.append(np.atleast_1d(dofs))
+        self.cols.append(np.atleast_1d(dofs))
+        self.vals.append(np.full(len(np.atleast_1d(dofs)), value))
+
+    def matrix(self, n: int) -> sp.csr_matrix:
+        if not self.rows:
+            return sp.csr_matrix((n, n))
+        return sp.csr_matrix(
+            (np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols))),
+            shape=(n, n),
+        )
+
+
+def assemble_track(
+    track: TrackParams, layout: TrackLayout, n: int
+) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+    """Mass, damping and stiffness matrices of the track in an n-DOF system."""
+    m, c, k = _Assembler(), _Assembler(), _Assembler()
+    le = layout.element_length
+    ke = beam_stiffness(track.e_r * track.j_ry, le)
+    me = beam_consistent_mass(track.m_r, le)
+    for e in range(len(layout.rail) - 1):
+        dofs = np.concatenate([layout.rail[e], layout.rail[e + 1]])
+        k.block(dofs, ke)
+        m.block(dofs, me)
+    rail_w = layout.rail[layout.sleeper_node, 0]
+    k.link(rail_w, layout.sleeper, track.k_pad)
+    c.link(rail_w, layout.sleeper, track.c_pad)
+    chain = [
+        (layout.sleeper, layout.ballast, track.k_s34, track.c_s34),
+        (layout.ballast, layout.subballast, track.k_s23, track.c_s23),
+        (layout.subballast, layout.soil, track.k_s12, track.c_s12),
+    ]
+    for upper, lower, kk, cc in chain:
+        k.link(upper, lower, kk)
+        c.link(upper, lower, cc)
+    k.link(layout.soil, None, track.k_s01)
+    c.link(layout.soil, None, track.c_s01)
+    for layer, kk, cc in (
+        (layout.ballast, track.k_s33, track.c_s33),
+        (layout.subballast, track.k_s22, track.c_s22),
+        (layout.soil, track.k_s11, track.c_s11),
+    ):
+        k.link(layer[:-1], layer[1:], kk)
+        c.link(layer[:-1], layer[1:], cc)
+    m.diagonal(layout.sleeper, track.m_sl)
+    m.diagonal(layout.ballast, track.m_s3)
+    m.diagonal(layout.subballast, track.m_s2)
+    m.diagonal(layout.soil, track.m_s1)
+    return m.matrix(n), c.matrix(n), k.matrix(n)
+
+
+def support_stiffness(track: TrackParams) -> float:
+    """Vertical stiffness of one support, pad and roadbed in series, shear springs left out [N/m]."""
+    return 1.0 / sum(1.0 / x for x in (track.k_pad, track.k_s34, track.k_s23, track.k_s12, track.k_s01))
+
+
+def winkler_deflection(x: FloatArray, load: float, ei: float, k_foundation: float) -> FloatArray:
+    """Continuous Winkler beam under a point load: w = Pβ/(2k)·e^(−β|x|)(cos βx + sin β|x|).
+
+    β = (k/(4EI))^(1/4), k the foundation modulus [N/m²] (Hetényi 1946, *Beams on Elastic
+    Foundation*, University of Michigan Press).
+    """
+    beta = (k_foundation / (4 * ei)) ** 0.25
+    ax = np.abs(x)
+    return load * beta / (2 * k_foundation) * np.exp(-beta * ax) * (np.cos(beta * ax) + np.sin(beta * ax))
+
+
+def pinned_pinned_frequency(track: TrackParams) -> float:
+    """Euler–Bernoulli pinned–pinned frequency of the rail over one bay [Hz]."""
+    return (np.pi / (2 * track.l_sl**2)) * np.sqrt(track.e_r * track.j_ry / track.m_r)
