@@ -67,8 +67,10 @@ def main() -> None:
     scale = base.wheel.defects[0]
     boxy = scale.model_copy(
         update={
-            "layers": (scale.layers[0],)
-            + tuple(layer.model_copy(update={"n_z": 4.0}) for layer in scale.layers[1:])
+            "layers": (
+                scale.layers[0],
+                *(layer.model_copy(update={"n_z": 4.0}) for layer in scale.layers[1:]),
+            )
         }
     )
     variants: dict[str, Case] = {

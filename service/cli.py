@@ -51,7 +51,8 @@ def load_params_file(path: Path) -> dict[str, Any]:
     try:
         data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise UsageError(f"--params: {path} is not valid {path.suffix.lstrip('.') or 'YAML'}: {exc}")
+        kind = path.suffix.lstrip(".").upper() or "YAML"
+        raise UsageError(f"--params: {path} is not valid {kind}: {exc}") from exc
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -197,9 +198,7 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"peak pad force:       {summary['peak_pad_force_kn']:.1f} kN")
         print(f"loaded sleepers/side: {summary['loaded_sleepers_each_side']}")
         print(
-            "peak accelerations:   "
-            + ", ".join(f"{k} {v:.1f}" for k, v in acc.items())
-            + " m/s²"
+            "peak accelerations:   " + ", ".join(f"{k} {v:.1f}" for k, v in acc.items()) + " m/s²"
         )
         print(
             f"impact:               t = {summary['impact_time_s']:.4f} s, "

@@ -7,11 +7,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from simulator.model import MASS_NAMES  # noqa: E402
-from simulator.results import Result  # noqa: E402
+from simulator.model import MASS_NAMES
+from simulator.results import Result
 
 MASS_LABELS = {
     "car_body": "car body $m_{bg4}$",
@@ -45,7 +45,9 @@ def plot_all(result: Result, directory: str | Path) -> list[Path]:
     near = _window(result, 0.012)
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(t[near], a["radius"][near] * 1e3)
-    ax.set(xlabel="time [s]", ylabel="wheel radius at the contact [mm]", title="Fig. 6: wheel radius")
+    ax.set(
+        xlabel="time [s]", ylabel="wheel radius at the contact [mm]", title="Fig. 6: wheel radius"
+    )
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "fig06_wheel_radius.png"))
 

@@ -68,9 +68,7 @@ def line_stiffness(c_h: float, r_w: float) -> float:
 def friction_coefficient(slip: float, params: ContactParams) -> tuple[float, float]:
     """Signed friction coefficient m(v_s) = μ(v_s)·sgn_reg(k_s·v_s) and dm/dv_s."""
     reg = 0 if params.friction_regularisation == "atan" else 1
-    m, dm = kernel.friction(
-        float(slip), params.mu_x0, params.mu_x, params.gamma_v, params.k_s, reg
-    )
+    m, dm = kernel.friction(float(slip), params.mu_x0, params.mu_x, params.gamma_v, params.k_s, reg)
     return float(m), float(dm)
 
 

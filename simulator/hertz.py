@@ -64,7 +64,11 @@ def hertz_constant(
     m = brentq(mismatch, 1e-12, 1.0 - 1e-15, xtol=1e-16, rtol=1e-15)
     k_int, e_int = ellipk(m), ellipe(m)
     return float(
-        (2.0 / 3.0) * math.pi * e_star * math.sqrt(k_int - e_int) / (k_int**1.5 * math.sqrt(small * m))
+        (2.0 / 3.0)
+        * math.pi
+        * e_star
+        * math.sqrt(k_int - e_int)
+        / (k_int**1.5 * math.sqrt(small * m))
     )
 
 

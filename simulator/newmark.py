@@ -64,7 +64,9 @@ class NewmarkCoefficients:
         """[A₀] = a0·M + a1·C + K."""
         return (self.a0 * mass + self.a1 * damping + stiffness).tocsr()
 
-    def velocity(self, q_new: FloatArray, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+    def velocity(
+        self, q_new: FloatArray, q: FloatArray, v: FloatArray, a: FloatArray
+    ) -> FloatArray:
         """q̇_{n+1} from q_{n+1} and the state at n."""
         return self.a1 * (q_new - q) - self.a4 * v - self.a5 * a
 
@@ -99,7 +101,9 @@ class BandedCholesky:
         if missing:
             start = len(self._column_of)
             if start + len(missing) > self._columns.shape[1]:
-                grown = np.zeros((self.n, max(2 * self._columns.shape[1], start + len(missing), 64)))
+                grown = np.zeros(
+                    (self.n, max(2 * self._columns.shape[1], start + len(missing), 64))
+                )
                 grown[:, :start] = self._columns[:, :start]
                 self._columns = grown
             unit = np.zeros((self.n, len(missing)))

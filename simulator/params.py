@@ -64,7 +64,9 @@ class VehicleParams(_Model):
     )
     i_wy: float = _q(65.0, "kg·m²", "mass moment of inertia of the wheel(set) about its axle Y")
     drive_torque: float = _q(
-        0.0, "N·m", "torque applied to the wheel in the rolling sense (0: neither braked nor driven)"
+        0.0,
+        "N·m",
+        "torque applied to the wheel in the rolling sense (0: neither braked nor driven)",
     )
 
     @model_validator(mode="after")

@@ -68,11 +68,11 @@ def code_version() -> str:
 class Result:
     """Recorded time series, exact per-step peaks and the run's metadata."""
 
-    arrays: dict[str, FloatArray]
+    arrays: dict[str, np.ndarray]
     peaks: dict[str, Any]
     metadata: dict[str, Any] = field(default_factory=dict)
 
-    def __getattr__(self, name: str) -> FloatArray:
+    def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name]
@@ -109,7 +109,9 @@ class Result:
             "peak_slip_speed_m_s": p["slip_speed"],
             "peak_pad_force_kn": p["pad_force"] / 1e3,
             "loaded_sleepers_each_side": max(before, after),
-            "peak_acceleration_m_s2": {name: p["acceleration"][i] for i, name in enumerate(MASS_NAMES)},
+            "peak_acceleration_m_s2": {
+                name: p["acceleration"][i] for i, name in enumerate(MASS_NAMES)
+            },
             "impact_time_s": p["normal_force_time"],
             "impact_bay": p["impact_bay"],
             "steps": self.metadata["steps"],
@@ -127,7 +129,8 @@ class Result:
         }
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("wb") as fh:
-            np.savez_compressed(fh, metadata=np.array(json.dumps(meta)), **self.arrays)
+            payload = {"metadata": np.array(json.dumps(meta)), **self.arrays}
+            np.savez_compressed(fh, allow_pickle=False, **payload)
         return path
 
     @classmethod
@@ -242,7 +245,7 @@ class ResultRecorder:
     def finish(self, *, wall_time: float, steps: int) -> Result:
         sim = self.sim
         n, m = self.n_rec, self.n_pr
-        arrays: dict[str, FloatArray] = {k: v[:n] for k, v in self.scalars.items()}
+        arrays: dict[str, np.ndarray] = {k: v[:n] for k, v in self.scalars.items()}
         arrays.update({k: v[:n] for k, v in self.vectors.items()})
         arrays["sleeper_x"] = sim.model.layout.sleeper_x
         arrays["pressure_time"] = self.pressure_time[:m]

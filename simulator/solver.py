@@ -155,30 +155,22 @@ class Simulation:
         state = self.contact.evaluate(geom0, q[geom0.dofs], v[geom0.dofs], nm.a1)
         recorder.record(0, 0.0, q, v, a, state, force=True)
         report_every = max(1, n_steps // 200)
-        cache: dict[str, object] = {}
+        contact_set: _ContactSet | None = None
         for step in range(1, n_steps + 1):
             t = step * sol.dt
             rhs = f + mass @ (nm.a0 * q + nm.a2 * v + nm.a3 * a)
             rhs += damping @ (nm.a1 * q + nm.a4 * v + nm.a5 * a)
             q_star = chol.solve(rhs)
             geom = self.contact.geometry(self.wheel_x(t))
-            if cache.get("key") != (geom.first_element, len(geom.dofs)):
-                previous = cache.get("dofs"), cache.get("forces")
-                columns = chol.inverse_columns(geom.dofs)
-                cache = {
-                    "key": (geom.first_element, len(geom.dofs)),
-                    "dofs": geom.dofs,
-                    "columns": columns,
-                    "g": columns[geom.dofs],
-                    "forces": _remap(previous[0], previous[1], geom.dofs),
-                    "scale": self._scale(geom.dofs),
-                }
-            columns, g = cache["columns"], cache["g"]
-            forces = cache["forces"]
-            trend = cache.get("trend")
-            guess = forces if trend is None else 2.0 * forces - trend
-            state = self._newton(geom, g, nm, q_star, q, v, a, guess, cache["scale"])
-            cache["trend"], cache["forces"] = forces, state.q
+            if contact_set is None or not np.array_equal(contact_set.dofs, geom.dofs):
+                contact_set = _ContactSet.start(
+                    geom.dofs, chol, self._scale(geom.dofs), contact_set
+                )
+            state = self._newton(
+                geom, contact_set.g, nm, q_star, q, v, a, contact_set.guess(), contact_set.scale
+            )
+            contact_set.advance(state.q)
+            columns = contact_set.columns
             q_new = q_star + columns @ state.q
             v_new = nm.velocity(q_new, q, v, a)
             a_new = nm.acceleration(q_new, q, v, a)
@@ -224,18 +216,44 @@ class Simulation:
         )
 
 
-def _remap(
-    old_dofs: object, old_forces: object, new_dofs: NDArray[np.int64]
-) -> FloatArray:
-    """Carry contact forces from one DOF set S to the next (zero for new DOFs)."""
-    out = np.zeros(len(new_dofs))
-    if isinstance(old_dofs, np.ndarray) and isinstance(old_forces, np.ndarray):
-        where = {int(d): i for i, d in enumerate(old_dofs)}
-        for i, d in enumerate(new_dofs):
-            j = where.get(int(d))
-            if j is not None:
-                out[i] = old_forces[j]
-    return out
+@dataclass
+class _ContactSet:
+    """The DOF set S of the current rail elements: A₀⁻¹ columns, G, recent contact forces."""
+
+    dofs: NDArray[np.int64]
+    columns: FloatArray  # A₀⁻¹[:, S]
+    g: FloatArray  # A₀⁻¹[S, S]
+    scale: FloatArray
+    forces: FloatArray  # contact forces on S at the last step
+    previous: FloatArray | None = None  # and at the step before
+
+    @classmethod
+    def start(
+        cls,
+        dofs: NDArray[np.int64],
+        chol: BandedCholesky,
+        scale: FloatArray,
+        before: _ContactSet | None,
+    ) -> _ContactSet:
+        """A new set; the forces of the set ``before`` carry over on the DOFs both share."""
+        columns = chol.inverse_columns(dofs)
+        forces = np.zeros(len(dofs))
+        if before is not None:
+            where = {int(d): i for i, d in enumerate(before.dofs)}
+            for i, d in enumerate(dofs):
+                j = where.get(int(d))
+                if j is not None:
+                    forces[i] = before.forces[j]
+        return cls(dofs=dofs, columns=columns, g=columns[dofs], scale=scale, forces=forces)
+
+    def guess(self) -> FloatArray:
+        """Contact forces extrapolated linearly from the last two steps."""
+        if self.previous is None:
+            return self.forces
+        return 2.0 * self.forces - self.previous
+
+    def advance(self, forces: FloatArray) -> None:
+        self.previous, self.forces = self.forces, forces
 
 
 def simulate(case: Case, progress: Callable[[float], None] | None = None) -> Result:

@@ -69,7 +69,7 @@ class TrackLayout:
     @property
     def sleeper_x(self) -> FloatArray:
         """Track positions of the sleepers [m]."""
-        return self.sleeper_node * self.element_length
+        return self.sleeper_node.astype(np.float64) * self.element_length
 
 
 def track_layout(track: TrackParams, offset: int) -> TrackLayout:
@@ -178,8 +178,10 @@ def assemble_track(
 
 
 def support_stiffness(track: TrackParams) -> float:
-    """Vertical stiffness of one support, pad and roadbed in series, shear springs left out [N/m]."""
-    return 1.0 / sum(1.0 / x for x in (track.k_pad, track.k_s34, track.k_s23, track.k_s12, track.k_s01))
+    """Stiffness of one support: pad and roadbed in series, shear springs left out [N/m]."""
+    return 1.0 / sum(
+        1.0 / x for x in (track.k_pad, track.k_s34, track.k_s23, track.k_s12, track.k_s01)
+    )
 
 
 def winkler_deflection(x: FloatArray, load: float, ei: float, k_foundation: float) -> FloatArray:
@@ -190,7 +192,13 @@ def winkler_deflection(x: FloatArray, load: float, ei: float, k_foundation: floa
     """
     beta = (k_foundation / (4 * ei)) ** 0.25
     ax = np.abs(x)
-    return load * beta / (2 * k_foundation) * np.exp(-beta * ax) * (np.cos(beta * ax) + np.sin(beta * ax))
+    return (
+        load
+        * beta
+        / (2 * k_foundation)
+        * np.exp(-beta * ax)
+        * (np.cos(beta * ax) + np.sin(beta * ax))
+    )
 
 
 def pinned_pinned_frequency(track: TrackParams) -> float:

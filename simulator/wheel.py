@@ -71,7 +71,9 @@ def quadratic_profile_max(values: FloatArray) -> float:
     return float(max(values.max(), vertex.max()))
 
 
-def layer_height(z: FloatArray, a: float, b: float, z0: float, n_z: float, n_x: float) -> FloatArray:
+def layer_height(
+    z: FloatArray, a: float, b: float, z0: float, n_z: float, n_x: float
+) -> FloatArray:
     """Height X_CPk of one superellipse layer along the scale (eq. (8), corrected, Y = 0).
 
     X = a·[1 − |(Z − Z0)/b|^n_Z]^(1/n_X) for |Z − Z0| ≤ b, else 0. The paper prints the
@@ -207,7 +209,7 @@ class WheelProfile:
     def from_params(cls, wheel: WheelParams) -> WheelProfile:
         """Build the table: the exact generated profile or its Fourier truncation (NH)."""
         n = wheel.table_points
-        theta = np.arange(n) * (TWO_PI / n)
+        theta = np.arange(n, dtype=np.float64) * (TWO_PI / n)
         dev = defect_deviation(theta, wheel)
         if wheel.representation == "fourier":
             dev = fourier_truncate(dev, wheel.n_harmonics)

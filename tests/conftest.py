@@ -1,0 +1,107 @@
+"""Shared fixtures: data directory, SQLite and PostgreSQL databases, simulations run once.
+
+PostgreSQL: ``SCALEWATCH_TEST_POSTGRES_URL`` names a server (an admin connection, e.g.
+``postgresql://postgres@127.0.0.1:5432/postgres``); each test session creates its own database
+there and drops it at the end. Without it, PostgreSQL tests skip with the reason. With
+``SCALEWATCH_REQUIRE_ALL=1`` (CI), every skip is a failure.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from simulator.params import Case, paper_case
+from simulator.results import Result
+
+REQUIRE_ALL = os.environ.get("SCALEWATCH_REQUIRE_ALL") == "1"
+POSTGRES_ENV = "SCALEWATCH_TEST_POSTGRES_URL"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+    outcome = yield
+    report = outcome.get_result()
+    if REQUIRE_ALL and report.skipped:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
+        report.outcome = "failed"
+        report.longrepr = f"skipped, but SCALEWATCH_REQUIRE_ALL=1 forbids skips: {reason}"
+
+
+@pytest.fixture
+def data_dir(tmp_path: Path) -> Path:
+    """An empty data directory."""
+    path = tmp_path / "data"
+    path.mkdir()
+    return path
+
+
+@pytest.fixture
+def sqlite_url(tmp_path: Path) -> str:
+    """URL of a fresh SQLite database file."""
+    return f"sqlite:///{tmp_path / 'scalewatch.db'}"
+
+
+@pytest.fixture(scope="session")
+def postgres_server_url() -> str:
+    url = os.environ.get(POSTGRES_ENV)
+    if not url:
+        pytest.skip(f"no PostgreSQL server: set {POSTGRES_ENV} (CI starts one)")
+    return url
+
+
+@pytest.fixture(scope="session")
+def postgres_url(postgres_server_url: str) -> Iterator[str]:
+    """URL of a database created for this test session on the PostgreSQL server."""
+    from sqlalchemy import text
+    from sqlalchemy.engine import make_url
+
+    from service.db import make_engine
+
+    admin = make_engine(postgres_server_url, isolation_level="AUTOCOMMIT")
+    name = f"scalewatch_test_{uuid.uuid4().hex[:12]}"
+    try:
+        with admin.connect() as conn:
+            conn.execute(text(f'CREATE DATABASE "{name}"'))
+    except Exception as exc:
+        pytest.skip(f"PostgreSQL at {POSTGRES_ENV} is not usable: {exc}")
+    url = make_url(postgres_server_url).set(database=name)
+    yield url.render_as_string(hide_password=False)
+    with admin.connect() as conn:
+        conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    admin.dispose()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """Each database test runs on SQLite and on PostgreSQL."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'scalewatch.db'}"
+    return str(request.getfixturevalue("postgres_url"))
+
+
+def impact_window(**kwargs: object) -> Case:
+    """One scale impact of the paper's case (2 mm, 100 mm, 100 kN) at t = 0.04 s, mid-bay."""
+    options: dict[str, object] = {"impact_time": 0.04, "duration": 0.065}
+    options.update(kwargs)
+    return paper_case(**options)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="session")
+def impact_result() -> Result:
+    """The paper's scale impact at 40 km/h, Δt = 5·10⁻⁶ s (run once per session)."""
+    from simulator.solver import simulate
+
+    return simulate(impact_window())
+
+
+@pytest.fixture(scope="session")
+def impact_result_coarse() -> Result:
+    """The same impact at Δt = 10⁻⁵ s."""
+    from simulator.solver import simulate
+
+    return simulate(impact_window(dt=1e-5))

@@ -1,0 +1,146 @@
+"""The ``scalewatch`` command: simulate's options, summary, files and errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from service.cli import main
+from simulator.results import Result
+
+SUMMARY_KEYS = {
+    "peak_contact_force_kn",
+    "peak_friction_force_kn",
+    "peak_slip_speed_m_s",
+    "peak_pad_force_kn",
+    "loaded_sleepers_each_side",
+    "peak_acceleration_m_s2",
+    "impact_time_s",
+    "impact_bay",
+    "steps",
+    "wall_time_s",
+}
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "service.cli", *args], capture_output=True, text=True, timeout=600
+    )
+
+
+def test_simulate_writes_result_plots_and_json_summary(tmp_path: Path) -> None:
+    out = tmp_path / "run.npz"
+    plots = tmp_path / "plots"
+    proc = _run(
+        "simulate",
+        "--duration-s",
+        "0.03",
+        "--impact-time-s",
+        "0.02",
+        "--dt-s",
+        "1e-5",
+        "--out",
+        str(out),
+        "--plots",
+        str(plots),
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert set(summary) == SUMMARY_KEYS
+    assert set(summary["peak_acceleration_m_s2"]) == {
+        "contact_mass",
+        "wheelset",
+        "bogie",
+        "car_body",
+    }
+    assert summary["steps"] == 3000
+    assert summary["peak_contact_force_kn"] > 150
+    result = Result.load(out)
+    assert result.metadata["case"]["solver"]["dt"] == 1e-5
+    figures = sorted(p.name for p in plots.glob("*.png"))
+    assert figures == [
+        "fig06_wheel_radius.png",
+        "fig07_contact_forces.png",
+        "fig08_accelerations.png",
+        "fig10_wheel_rotation.png",
+        "fig11_sleeper_loads.png",
+    ]
+    assert all((plots / f).stat().st_size > 10_000 for f in figures)
+
+
+def test_params_file_overrides_any_parameter(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    params = tmp_path / "p.yaml"
+    params.write_text("vehicle:\n  m_bg1: 120.0\ncontact:\n  damping_law: none\n")
+    assert main(["simulate", "--params", str(params), "--print-params"]) == 0
+    text = capsys.readouterr().out
+    assert "vehicle.m_bg1 = 120.0 [kg]" in text
+    assert "contact.damping_law = 'none'" in text
+    assert "track.k_pad = 140000000.0 [N/m]  # pad stiffness" in text
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--speed-kmh", "-3"], "must be positive"),
+        (["--sleepers", "20"], "add sleepers"),
+        (["--duration-s", "0.001", "--impact-fraction", "1.5"], "--impact-fraction"),
+    ],
+)
+def test_bad_options_exit_2_with_a_clear_message(args: list[str], message: str) -> None:
+    proc = _run("simulate", *args)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_bad_params_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    unknown = tmp_path / "u.yaml"
+    unknown.write_text("vehicle: {m_bg9: 1}\n")
+    assert main(["simulate", "--params", str(unknown)]) == 2
+    assert "unknown parameter 'vehicle.m_bg9'" in capsys.readouterr().err
+    invalid = tmp_path / "i.json"
+    invalid.write_text('{"contact": {"restitution": 2}}')
+    assert main(["simulate", "--params", str(invalid)]) == 2
+    assert "contact.restitution" in capsys.readouterr().err
+    assert main(["simulate", "--params", str(tmp_path / "missing.yaml")]) == 2
+
+
+def test_only_existing_subcommands() -> None:
+    proc = _run("--help")
+    assert proc.returncode == 0
+    assert "simulate" in proc.stdout
+    for later in ("serve", "synth", "library", "worker", "upload", "keys", "assess"):
+        assert later not in proc.stdout
+
+
+def test_result_channels_are_consistent(tmp_path: Path) -> None:
+    out = tmp_path / "h.npz"
+    assert (
+        main(
+            [
+                "simulate",
+                "--defect",
+                "healthy",
+                "--duration-s",
+                "0.005",
+                "--impact-time-s",
+                "0.004",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    result = Result.load(out)
+    n = len(result.arrays["time"])
+    assert result.arrays["pad_force"].shape == (n, 60)
+    assert np.all(np.diff(result.arrays["time"]) > 0)

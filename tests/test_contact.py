@@ -1,0 +1,156 @@
+"""Line contact: Hertz law from the distributed law, damping laws, friction and slip, tangent."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from simulator.contact import damping_coefficient, friction_coefficient
+from simulator.params import (
+    Case,
+    ContactParams,
+    ScaleDefect,
+    SolverParams,
+    TrackParams,
+    WheelParams,
+)
+from simulator.solver import Simulation
+
+
+def _simulation(
+    contact: ContactParams | None = None, wheel: WheelParams | None = None, speed: float = 10.0
+) -> Simulation:
+    case = Case(
+        speed=speed,
+        wheel_start=5.0 * 0.5435 + 0.2,
+        track=TrackParams(n_sleepers=16),
+        contact=contact or ContactParams(),
+        wheel=wheel or WheelParams(),
+        solver=SolverParams(duration=0.01),
+    )
+    return Simulation.build(case)
+
+
+def _contact_state(
+    sim: Simulation, z1: float, z1_dot: float = 0.0, omega: float = 0.0, phi: float = 0.0
+):
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    q_s = np.zeros(len(geom.dofs))
+    v_s = np.zeros(len(geom.dofs))
+    q_s[0], q_s[1] = z1, phi
+    v_s[0], v_s[1] = z1_dot, omega
+    return geom, sim.contact.evaluate(geom, q_s, v_s, 0.0)
+
+
+@pytest.mark.parametrize("n_elements", [500, 1000, 4000])
+@pytest.mark.parametrize("delta", [2e-5, 1e-4, 2.5e-4])
+def test_distributed_law_reproduces_hertz_whatever_the_element_count(
+    n_elements: int, delta: float
+) -> None:
+    contact = ContactParams(n_elements_min=n_elements, element_length_max=1.0)
+    sim = _simulation(contact, speed=1e-9)
+    assert sim.contact.n_elements == n_elements
+    _, state = _contact_state(sim, delta)
+    assert state.normal_force == pytest.approx(sim.model.c_h * delta**1.5, rel=0.01)
+    # the root-split quadrature makes it exact, not only within 1 %
+    assert state.normal_force == pytest.approx(sim.model.c_h * delta**1.5, rel=1e-10)
+
+
+def test_hertz_static_approach() -> None:
+    """On a rigid rail the static approach under W is (W/C_H)^(2/3)."""
+    sim = _simulation(speed=1e-9)
+    load = 1e5
+    z = 1e-4
+    for _ in range(30):
+        _, state = _contact_state(sim, z)
+        residual = state.normal_force - load
+        z -= residual / (-state.jacobian[0, 0])
+        if abs(residual) < 1e-9 * load:
+            break
+    assert z == pytest.approx((load / sim.model.c_h) ** (2 / 3), rel=1e-6)
+
+
+@pytest.mark.parametrize("law", ["flores", "lankarani_nikravesh"])
+def test_hysteretic_damping_on_uniform_approach(law: str) -> None:
+    contact = ContactParams(damping_law=law)
+    sim = _simulation(contact, speed=1e-9)
+    delta, rate = 1e-4, 0.3
+    _, state = _contact_state(sim, delta, z1_dot=rate)
+    chi = damping_coefficient(law, 0.65)
+    expected = sim.model.c_h * delta**1.5 * (1 + chi * rate / 10.0)
+    assert state.normal_force == pytest.approx(expected, rel=1e-9)
+
+
+def test_damping_coefficients() -> None:
+    assert damping_coefficient("flores", 0.65) == pytest.approx(8 * 0.35 / (5 * 0.65))
+    assert damping_coefficient("lankarani_nikravesh", 0.65) == pytest.approx(3 * (1 - 0.65**2) / 4)
+    assert damping_coefficient("none", 0.65) == 0.0
+
+
+def test_friction_law() -> None:
+    params = ContactParams()
+    assert friction_coefficient(0.0, params)[0] == 0.0
+    m, _ = friction_coefficient(5.0, params)
+    assert m == pytest.approx(
+        (0.11 + 0.03 * math.exp(-12.5)) * 2 / math.pi * math.atan(4000), rel=1e-12
+    )
+    assert friction_coefficient(-5.0, params)[0] == pytest.approx(-m)
+    small = 1e-5
+    _, slope = friction_coefficient(small, params)
+    assert slope == pytest.approx(0.14 * 800 * 2 / math.pi, rel=1e-2)
+    tanh = ContactParams(friction_regularisation="tanh")
+    assert friction_coefficient(0.001, tanh)[0] == pytest.approx(
+        (0.11 + 0.03 * math.exp(-0.0025)) * math.tanh(0.8), rel=1e-12
+    )
+
+
+def test_rolling_wheel_does_not_slip_and_a_skidding_one_does() -> None:
+    speed = 10.0
+    sim = _simulation(speed=speed)
+    delta = 1e-4
+    rolling = speed / (0.495 - delta)  # ρ = R_W − z1 + w on a rigid rail
+    _, state = _contact_state(sim, delta, omega=rolling)
+    assert abs(state.friction_force) < 1e-9 * state.normal_force
+    assert abs(state.slip_speed) < 1e-12
+    _, skid = _contact_state(sim, delta, omega=0.0)
+    mu, _ = friction_coefficient(speed, sim.case.contact)
+    assert skid.friction_force == pytest.approx(mu * skid.normal_force, rel=1e-9)
+    assert skid.slip_speed == pytest.approx(speed)
+    # friction on the skidding wheel spins it up: positive moment in the rolling sense
+    assert skid.q[1] > 0
+
+
+def test_scale_lifts_the_contact_and_resists_rotation_while_climbing() -> None:
+    scale = ScaleDefect(height=2e-3, length=0.1, angle=0.05)  # centre 0.05 rad ahead
+    sim = _simulation(wheel=WheelParams(defects=(scale,)), speed=1e-9)
+    _, state = _contact_state(sim, 1e-4)
+    assert state.normal_force > 10 * sim.model.c_h * 1e-4**1.5  # the scale digs in hard
+    assert state.q[1] < 0  # climbing the scale's leading flank brakes the rotation
+
+
+def test_tangent_matches_finite_differences() -> None:
+    scale = ScaleDefect(height=1e-3, length=0.1, angle=0.03)
+    sim = _simulation(wheel=WheelParams(defects=(scale,)), speed=11.0)
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    rng = np.random.default_rng(7)
+    n = len(geom.dofs)
+    q = np.zeros(n)
+    q[0] = 2e-4
+    q[2::2] = 1e-4 * rng.uniform(0.8, 1.0, (n - 2) // 2)
+    q[3::2] = 1e-5 * rng.uniform(-1, 1, (n - 2) // 2)
+    v = np.zeros(n)
+    v[0], v[1] = 0.05, 11.0 / 0.4955
+    v[2:] = 0.01 * rng.uniform(-1, 1, n - 2)
+    c_v = 4e5
+    state = sim.contact.evaluate(geom, q, v, c_v)
+    h = 1e-9
+    for col in [0, *range(2, n)]:
+        dq = np.zeros(n)
+        dq[col] = h
+        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).q
+        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).q
+        fd = (plus - minus) / (2 * h)
+        scale_ = np.abs(state.jacobian).max()
+        np.testing.assert_allclose(state.jacobian[:, col], fd, atol=2e-4 * scale_, rtol=2e-3)

@@ -1,0 +1,77 @@
+"""Foundation: settings, database engines, Alembic on SQLite and PostgreSQL, compose file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from alembic import command
+from alembic.config import Config
+from sqlalchemy import inspect, text
+
+from service.db import NAMING_CONVENTION, Base, make_engine
+from service.settings import Settings
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _alembic(url: str) -> Config:
+    config = Config(str(ROOT / "alembic.ini"))
+    config.set_main_option("sqlalchemy.url", url)
+    return config
+
+
+def test_settings_default_to_sqlite_in_the_data_dir(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("SCALEWATCH_DATA_DIR", str(data_dir))
+    monkeypatch.delenv("SCALEWATCH_DATABASE_URL", raising=False)
+    settings = Settings()
+    assert settings.data_dir == data_dir
+    assert settings.resolved_database_url == f"sqlite:///{data_dir / 'scalewatch.db'}"
+    monkeypatch.setenv("SCALEWATCH_DATABASE_URL", "postgresql://u@h/db")
+    assert Settings().resolved_database_url == "postgresql://u@h/db"
+
+
+def test_sqlite_engine_uses_wal_foreign_keys_and_busy_timeout(sqlite_url: str) -> None:
+    engine = make_engine(sqlite_url)
+    with engine.connect() as conn:
+        assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
+        assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
+        assert conn.execute(text("PRAGMA busy_timeout")).scalar() == 10_000
+    engine.dispose()
+
+
+def test_metadata_names_every_constraint() -> None:
+    assert Base.metadata.naming_convention == NAMING_CONVENTION
+    assert {"pk", "fk", "uq", "ck", "ix"} <= set(NAMING_CONVENTION)
+
+
+def test_migrations_upgrade_downgrade_upgrade(database_url: str) -> None:
+    config = _alembic(database_url)
+    command.upgrade(config, "head")
+    command.downgrade(config, "base")
+    command.upgrade(config, "head")
+    engine = make_engine(database_url)
+    with engine.connect() as conn:
+        assert "alembic_version" in inspect(conn).get_table_names()
+        if engine.dialect.name == "postgresql":
+            assert conn.execute(text("SHOW timezone")).scalar() == "UTC"
+    engine.dispose()
+
+
+def test_migration_environment_uses_batch_mode() -> None:
+    env = (ROOT / "migrations" / "env.py").read_text()
+    assert env.count("render_as_batch=True") == 2
+    assert "target_metadata = Base.metadata" in env
+
+
+def test_compose_file_runs_postgres_with_a_health_check() -> None:
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    postgres = compose["services"]["postgres"]
+    assert postgres["image"].startswith("postgres:")
+    assert "pg_isready" in " ".join(postgres["healthcheck"]["test"])
+    env = postgres["environment"]
+    assert {"POSTGRES_USER", "POSTGRES_PASSWORD", "POSTGRES_DB"} <= set(env)
+    assert any(v.endswith(":/var/lib/postgresql/data") for v in postgres["volumes"])

@@ -1,0 +1,116 @@
+"""Whole runs: static state, Δt convergence, pinned figures, kinematics, result file."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simulator.model import SystemModel, vehicle_static_deflections
+from simulator.params import GRAVITY, VehicleParams, paper_case
+from simulator.results import Result
+from simulator.solver import Simulation, simulate
+from simulator.wheel import WheelProfile
+
+from .conftest import impact_window
+
+PINNED = Path(__file__).parent / "data" / "pinned_impact.json"
+
+
+def test_static_equilibrium_of_vehicle_and_track() -> None:
+    case = impact_window()
+    sim = Simulation.build(case)
+    q = sim.static_equilibrium()
+    d = vehicle_static_deflections(case.vehicle)
+    compressions = np.array([q[0] - q[1], q[1] - q[2], q[2] - q[3]])
+    np.testing.assert_allclose(compressions, d, rtol=1e-9)
+    w4, w3, w2 = (m * GRAVITY for m in case.vehicle.masses[:3])
+    assert d[0] == pytest.approx(w4 / case.vehicle.k_bg34, rel=1e-12)
+    assert d[1] == pytest.approx((w4 + w3) / case.vehicle.k_bg23, rel=1e-12)
+    assert d[2] == pytest.approx((w4 + w3 + w2) / case.vehicle.k_bg12, rel=1e-12)
+    pads = sim.model.pad_forces(q, np.zeros_like(q))
+    assert pads.sum() == pytest.approx(case.vehicle.wheel_load, rel=1e-9)
+
+
+def test_static_load_sets_the_car_body_mass() -> None:
+    vehicle = VehicleParams(static_wheel_load=27e3)
+    assert vehicle.wheel_load == pytest.approx(27e3, rel=1e-12)
+    assert vehicle.car_body_mass == pytest.approx(27e3 / GRAVITY - 1450.0)
+    assert VehicleParams().wheel_load == pytest.approx(100e3, rel=1e-3)
+    with pytest.raises(ValueError, match="static_wheel_load"):
+        VehicleParams(static_wheel_load=10e3)
+
+
+def test_paper_case_places_an_impact_between_sleepers_44_and_45_at_1_637_s() -> None:
+    case = paper_case()
+    profile = WheelProfile.from_params(case.wheel)
+    t = 1.637
+    phi = case.speed * t / case.wheel.r_w  # nominal rolling
+    # the scale's centre C_P is at the bottom then; its apex lies within the scale's half-length
+    assert profile.radius(np.array([phi]))[0] > 0.495 + 1.5e-3
+    theta = phi + np.linspace(-0.05, 0.05, 20001) / 0.495
+    apex = theta[np.argmax(profile.radius(theta))]
+    assert profile.radius(np.array([apex]))[0] == pytest.approx(0.495 + 2e-3, abs=1e-8)
+    assert abs(apex - phi) * 0.495 < 0.05
+    x = case.wheel_start + case.speed * t
+    assert case.track.sleeper_position(44) < x < case.track.sleeper_position(45)
+    # the scale strikes about every 0.28 s at 40 km/h
+    assert 2 * math.pi * 0.495 / case.speed == pytest.approx(0.28, abs=0.005)
+
+
+def test_peak_contact_force_converges_in_dt(
+    impact_result: Result, impact_result_coarse: Result
+) -> None:
+    fine = impact_result.peaks["normal_force"]
+    coarse = impact_result_coarse.peaks["normal_force"]
+    assert abs(coarse - fine) / fine < 0.01
+
+
+def test_pinned_figures(impact_result: Result) -> None:
+    """Our F_N and pad force for the paper's impact: a change of the model must be deliberate."""
+    pinned = json.loads(PINNED.read_text())
+    assert impact_result.peaks["normal_force"] == pytest.approx(pinned["normal_force_n"], rel=2e-3)
+    assert impact_result.peaks["pad_force"] == pytest.approx(pinned["pad_force_n"], rel=2e-3)
+    assert impact_result.summary()["impact_bay"] == pinned["impact_bay"]
+
+
+def test_impact_kinematics(impact_result: Result) -> None:
+    case = impact_window()
+    peaks = impact_result.peaks
+    static = case.vehicle.wheel_load
+    assert peaks["normal_force"] > 1.5 * static
+    # the scale lifts the contact by up to h_max: slip V − Ω·ρ up to about Ω·h_max
+    omega = case.speed / case.wheel.r_w
+    assert 0.5 * omega * 2e-3 < peaks["slip_speed"] < 1.2 * omega * 2e-3
+    # friction never exceeds μ_X0 times the normal force
+    assert peaks["friction_force"] <= 0.14 * peaks["normal_force"]
+    # contact is lost after the apex and regained
+    fn = impact_result.arrays["normal_force"]
+    assert fn.min() == 0.0 and fn[-1] > 0.5 * static
+    # the peak is the scale: within 60 mm before to 60 mm after the nominal apex position
+    apex_time = 0.04
+    assert abs(peaks["normal_force_time"] - apex_time) * case.speed < 0.06
+
+
+def test_healthy_wheel_rolls_at_its_static_load() -> None:
+    case = paper_case(defect="healthy", impact_time=0.04, duration=0.02)
+    result = simulate(case)
+    fn = result.arrays["normal_force"]
+    assert np.all(np.abs(fn - case.vehicle.wheel_load) < 0.01 * case.vehicle.wheel_load)
+    assert result.peaks["slip_speed"] < 1e-4
+
+
+def test_result_file_round_trip(impact_result: Result, tmp_path: Path) -> None:
+    path = impact_result.save(tmp_path / "run.npz")
+    back = Result.load(path)
+    assert back.metadata["case_hash"] == impact_result.metadata["case_hash"]
+    assert back.peaks == impact_result.peaks
+    for name, array in impact_result.arrays.items():
+        np.testing.assert_array_equal(back.arrays[name], array)
+    with np.load(path) as data:
+        meta = json.loads(str(data["metadata"]))
+    assert meta["channels"]["pad_force"]["unit"] == "N"
+    assert SystemModel.build(impact_window()).n_dofs == meta["dofs"]
