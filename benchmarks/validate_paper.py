@@ -16,6 +16,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from simulator.params import Case, paper_case
 from simulator.solver import simulate
 
@@ -27,11 +29,18 @@ def _with(case: Case, **sections: dict[str, Any]) -> Case:
     return Case.model_validate(data)
 
 
-def _row(case: Case) -> dict[str, Any]:
+def _row(case: Case, impact: float | None = None) -> dict[str, Any]:
+    """Figures of a run; with ``impact`` [s], of the impact within half a revolution of it."""
     result = simulate(case)
-    s = result.summary()
-    top, before, after = result.loaded_sleepers()
-    acc = result.arrays["acceleration"]
+    if impact is None:
+        s = result.summary()
+        inside = np.ones(len(result.arrays["time"]), dtype=bool)
+    else:
+        half = np.pi * case.wheel.r_w / case.speed
+        s = result.window_summary(impact - half, impact + half)
+        inside = np.abs(result.arrays["time"] - impact) <= half
+    top, before, after = result.loaded_sleepers(inside)
+    acc = result.arrays["acceleration"][inside]
     return {
         **s,
         "loaded_sleepers_before_after": [before, after],
@@ -54,13 +63,19 @@ def short_window(speed_kmh: float, fraction: float = 0.5, dt: float = 5e-6) -> C
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="skip the two 1.7 s runs")
+    parser.add_argument("--only-paper", action="store_true", help="only the two 1.7 s runs")
     parser.add_argument("--out", type=Path, default=Path("docs/validation-results.json"))
     args = parser.parse_args()
     started = time.perf_counter()
     results: dict[str, Any] = {}
     if not args.quick:
-        results["paper_mid_bay"] = _row(paper_case())
-        results["paper_over_sleeper"] = _row(paper_case(impact_fraction=0.0))
+        results["paper_mid_bay"] = _row(paper_case(), impact=1.637)
+        results["paper_over_sleeper"] = _row(paper_case(impact_fraction=0.0), impact=1.637)
+    if args.only_paper:
+        args.out.write_text(json.dumps(results, indent=2) + "\n")
+        for key, r in results.items():
+            print(key, json.dumps(r))
+        return
     results["speeds"] = {str(v): _row(short_window(v)) for v in (40, 60, 80, 100)}
     results["speeds_over_sleeper"] = {str(v): _row(short_window(v, 0.0)) for v in (40, 100)}
     base = short_window(40)

@@ -78,14 +78,45 @@ class Result:
             return arrays[name]
         raise AttributeError(name)
 
-    def loaded_sleepers(self) -> tuple[int, int, int]:
+    def window_summary(self, start: float, end: float) -> dict[str, Any]:
+        """Peaks of the recorded samples between ``start`` and ``end`` [s] (one impact of a run).
+
+        Same keys as :meth:`summary`; from the recorded series, so at the output rate.
+        """
+        a = self.arrays
+        inside = (a["time"] >= start) & (a["time"] <= end)
+        if not np.any(inside):
+            raise ValueError(f"no recorded sample between {start} s and {end} s")
+        fn = a["normal_force"][inside]
+        k = int(np.argmax(fn))
+        x = float(a["wheel_x"][inside][k])
+        l_sl = self.metadata["case"]["track"]["l_sl"]
+        _, before, after = self.loaded_sleepers(inside)
+        acc = np.abs(a["acceleration"][inside]).max(axis=0)
+        return {
+            "peak_contact_force_kn": float(fn[k]) / 1e3,
+            "peak_friction_force_kn": float(np.abs(a["friction_force"][inside]).max()) / 1e3,
+            "peak_slip_speed_m_s": float(np.abs(a["slip_speed"][inside]).max()),
+            "peak_pad_force_kn": float(a["pad_force"][inside].max()) / 1e3,
+            "loaded_sleepers_each_side": max(before, after),
+            "peak_acceleration_m_s2": {name: float(acc[i]) for i, name in enumerate(MASS_NAMES)},
+            "impact_time_s": float(a["time"][inside][k]),
+            "impact_bay": int(np.floor(x / l_sl)) + 1,
+            "steps": self.metadata["steps"],
+            "wall_time_s": self.metadata["wall_time_s"],
+        }
+
+    def loaded_sleepers(self, within: NDArray[np.bool_] | None = None) -> tuple[int, int, int]:
         """(most loaded sleeper number, loaded sleepers before it, after it) at the impact.
 
-        Within ±2 ms of the largest recorded pad force, the sleepers on each side of the most
-        loaded one, contiguous, whose peak pad force exceeds 10 % of the largest.
+        Within ±2 ms of the largest recorded pad force (among the samples ``within``, default
+        all), the sleepers on each side of the most loaded one, contiguous, whose peak pad force
+        exceeds 10 % of the largest.
         """
         pads = self.arrays["pad_force"]
         t = self.arrays["time"]
+        if within is not None:
+            pads, t = pads[within], t[within]
         k = int(np.unravel_index(np.argmax(pads), pads.shape)[0])
         window = np.abs(t - t[k]) <= IMPACT_WINDOW_S
         peak = pads[window].max(axis=0)

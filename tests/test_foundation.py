@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -75,3 +76,16 @@ def test_compose_file_runs_postgres_with_a_health_check() -> None:
     env = postgres["environment"]
     assert {"POSTGRES_USER", "POSTGRES_PASSWORD", "POSTGRES_DB"} <= set(env)
     assert any(v.endswith(":/var/lib/postgresql/data") for v in postgres["volumes"])
+
+
+def _readme_commands() -> list[str]:
+    return re.findall(r"```sh\n(.*?)\n```", (ROOT / "README.md").read_text(), re.S)
+
+
+def test_ci_runs_exactly_the_readme_test_command() -> None:
+    run, test = _readme_commands()[:2]
+    assert "scalewatch simulate" in run
+    assert "pytest" in test
+    ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
+    assert ci[-1] == test
+    assert "SCALEWATCH_REQUIRE_ALL=1" in "\n".join(ci)

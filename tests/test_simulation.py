@@ -1,4 +1,10 @@
-"""Whole runs: static state, Δt convergence, pinned figures, kinematics, result file."""
+"""Whole runs: static state, Δt convergence, pinned figures, kinematics, result file.
+
+After a deliberate change of the model, regenerate the pinned figures and say so in
+docs/validation.md:
+
+    python -c "from tests.test_simulation import write_pins; write_pins()"
+"""
 
 from __future__ import annotations
 
@@ -18,6 +24,19 @@ from simulator.wheel import WheelProfile
 from .conftest import impact_window
 
 PINNED = Path(__file__).parent / "data" / "pinned_impact.json"
+
+
+def write_pins() -> None:
+    """Re-run the pinned impact and write its figures."""
+    result = simulate(impact_window())
+    pins = {
+        "case": "tests.conftest.impact_window(): the paper's 2 mm x 100 mm scale, 100 kN, "
+        "40 km/h, impact mid-bay between sleepers 44 and 45",
+        "normal_force_n": result.peaks["normal_force"],
+        "pad_force_n": result.peaks["pad_force"],
+        "impact_bay": result.summary()["impact_bay"],
+    }
+    PINNED.write_text(json.dumps(pins, indent=2) + "\n")
 
 
 def test_static_equilibrium_of_vehicle_and_track() -> None:
