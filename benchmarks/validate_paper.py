@@ -88,6 +88,28 @@ def main() -> None:
             )
         }
     )
+    reversed_scale = scale.model_copy(
+        update={
+            "layers": (
+                scale.layers[0],
+                *(layer.model_copy(update={"centre": -layer.centre}) for layer in scale.layers[1:]),
+            )
+        }
+    )
+    symmetric_scale = scale.model_copy(
+        update={
+            "layers": (
+                scale.layers[0],
+                *(layer.model_copy(update={"centre": 0.0}) for layer in scale.layers[1:]),
+            )
+        }
+    )
+
+    def with_scale(defect: Any) -> Case:
+        return base.model_copy(
+            update={"wheel": base.wheel.model_copy(update={"defects": (defect,)})}
+        )
+
     variants: dict[str, Case] = {
         "default": base,
         "damping: Lankarani–Nikravesh": _with(base, contact={"damping_law": "lankarani_nikravesh"}),
@@ -97,9 +119,9 @@ def main() -> None:
         "Hertz: rail crown 0.5 m": _with(base, track={"rail_crown_radius": 0.5}),
         "Hertz: rail crown 0.2 m": _with(base, track={"rail_crown_radius": 0.2}),
         "scale: Fourier NH = 401": _with(base, wheel={"representation": "fourier"}),
-        "scale: boxy upper layers (n_Z = 4)": base.model_copy(
-            update={"wheel": base.wheel.model_copy(update={"defects": (boxy,)})}
-        ),
+        "scale: boxy upper layers (n_Z = 4)": with_scale(boxy),
+        "scale: reversed (highest part trailing)": with_scale(reversed_scale),
+        "scale: symmetric layers (Z_k0 = 0)": with_scale(symmetric_scale),
         "contact: 2000 elements": _with(base, contact={"n_elements_min": 2000}),
         "dt = 1e-5 s": short_window(40, dt=1e-5),
     }

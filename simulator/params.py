@@ -207,7 +207,12 @@ class LayerParams(_Model):
     """One superellipse layer of a metal scale, relative to the scale's length (eq. 7)."""
 
     half_length: float = _q(0.5, "L", "half-length b_Pk as a fraction of the scale length L", gt=0)
-    centre: float = _q(0.0, "L", "centre offset Z_CPk0 as a fraction of L")
+    centre: float = _q(
+        0.0,
+        "L",
+        "centre offset Z_CPk0 as a fraction of L; negative towards the end of the scale that "
+        "meets the rail first",
+    )
     height: float = _q(1.0, "-", "relative height α_k (scaled together to reach h_max)", ge=0)
     n_z: float = _q(2.0, "-", "exponent n_ZPk along the scale", gt=0)
     n_x: float = _q(2.0, "-", "exponent n_XPk of the height (outer exponent 1/n_X)", gt=0)
@@ -218,8 +223,10 @@ def _default_layers() -> tuple[LayerParams, ...]:
         # base layer: the whole scale length, on the chord AB; n_x = 1 makes it a parabola,
         # the wheel arc's own shape, so that it carries the sagitta (docs/model.md)
         LayerParams(half_length=0.50, centre=0.00, height=1.0, n_z=2.0, n_x=1.0),
-        LayerParams(half_length=0.34, centre=0.04, height=0.6, n_z=2.0, n_x=2.0),
-        LayerParams(half_length=0.18, centre=0.08, height=0.5, n_z=2.0, n_x=2.0),
+        # upper layers towards the end that was the rear of the skid contact (negative Z_CP,
+        # the end that meets the rail first when the wheel runs on in the skid's direction)
+        LayerParams(half_length=0.34, centre=-0.04, height=0.6, n_z=2.0, n_x=2.0),
+        LayerParams(half_length=0.18, centre=-0.08, height=0.5, n_z=2.0, n_x=2.0),
     )
 
 
