@@ -85,6 +85,8 @@ def build_case(args: argparse.Namespace) -> Case:
         data = case.model_dump()
         if args.output_rate_hz is not None:
             data["solver"]["output_rate"] = args.output_rate_hz
+        if args.every_step:
+            data["solver"]["output_rate"] = None
         if args.params is not None:
             data = _deep_merge(data, load_params_file(args.params))
         return Case.model_validate(data)
@@ -151,6 +153,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--output-rate-hz", type=_positive(float), default=None, help="recorded rate (20000)"
     )
+    p.add_argument("--every-step", action="store_true", help="record every time step")
     p.add_argument("--params", type=Path, default=None, help="YAML or JSON parameter overrides")
     p.add_argument("--print-params", action="store_true", help="print every parameter and stop")
     p.add_argument("--out", type=Path, default=Path("simulation.npz"), help="result file")
@@ -201,9 +204,15 @@ def _simulate(args: argparse.Namespace) -> int:
             "peak accelerations:   " + ", ".join(f"{k} {v:.1f}" for k, v in acc.items()) + " m/s²"
         )
         print(
-            f"impact:               t = {summary['impact_time_s']:.4f} s, "
+            f"largest impact:       t = {summary['impact_time_s']:.4f} s, "
             f"bay {summary['impact_bay']}"
         )
+        for hit in summary["impacts"]:
+            print(
+                f"  impact at t = {hit['time_s']:.4f} s, bay {hit['bay']} "
+                f"(+{hit['bay_fraction']:.2f}): F_N {hit['contact_force_kn']:.1f} kN, "
+                f"F_pad {hit['pad_force_kn']:.1f} kN"
+            )
         print(f"steps:                {summary['steps']} in {summary['wall_time_s']:.1f} s")
     return 0
 

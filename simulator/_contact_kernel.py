@@ -29,10 +29,12 @@ def hermite(s: float, le: float, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def profile_lookup(table: np.ndarray, slope_table: np.ndarray, theta: float) -> tuple[float, float]:
-    """Linear interpolation of the tabulated Δr(θ) and dΔr/dθ (period 2π)."""
+def profile_lookup(table: np.ndarray, slope_table: np.ndarray, pos: float) -> tuple[float, float]:
+    """Linear interpolation of the tabulated Δr and dΔr/dθ at table position ``pos``.
+
+    ``pos`` = θ·n/(2π) for a table of n intervals over one revolution, wrapped into [0, n).
+    """
     n = table.shape[0] - 1
-    pos = (theta % TWO_PI) * (n / TWO_PI)
     k = int(pos)
     if k >= n:
         k = n - 1
@@ -195,32 +197,20 @@ def evaluate_contact(
     for j in range(p_lo, p_hi + 1):
         x = wheel_x + xi[j]
         e = int(math.floor(x * inv_le))
-        s = x * inv_le - e
-        s2 = s * s
-        s3 = s2 * s
-        h0 = 1.0 - 3.0 * s2 + 2.0 * s3
-        h1 = rail_le * (s - 2.0 * s2 + s3)
-        h2 = 3.0 * s2 - 2.0 * s3
-        h3 = rail_le * (-s2 + s3)
-        herm[j, 0] = h0
-        herm[j, 1] = h1
-        herm[j, 2] = h2
-        herm[j, 3] = h3
+        hermite(x * inv_le - e, rail_le, herm[j])
         c = 2 + 2 * (e - first_element)
         col[j] = c
-        w = h0 * q_s[c] + h1 * q_s[c + 1] + h2 * q_s[c + 2] + h3 * q_s[c + 3]
-        wd = h0 * v_s[c] + h1 * v_s[c + 1] + h2 * v_s[c + 2] + h3 * v_s[c + 3]
+        w = 0.0
+        wd = 0.0
+        for k in range(4):
+            w += herm[j, k] * q_s[c + k]
+            wd += herm[j, k] * v_s[c + k]
         pos = base + table_pos[j]
         if pos < 0.0:
             pos += n_tab
         elif pos >= n_tab:
             pos -= n_tab
-        k = int(pos)
-        if k >= n_tab:
-            k = n_tab - 1
-        frac = pos - k
-        dev = table[k] + frac * (table[k + 1] - table[k])
-        slope = slope_table[k] + frac * (slope_table[k + 1] - slope_table[k])
+        dev, slope = profile_lookup(table, slope_table, pos)
         dev_pt[j] = dev
         g = -xi[j] * xi[j] / (2.0 * r_w) + dev * cos_alpha[j]
         dgphi[j] = slope * cos_alpha[j]

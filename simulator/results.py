@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from simulator.model import MASS_NAMES, ROTATION
+from simulator.params import VehicleParams
 
 if TYPE_CHECKING:
     from simulator.contact import ContactState
@@ -72,11 +73,39 @@ class Result:
     peaks: dict[str, Any]
     metadata: dict[str, Any] = field(default_factory=dict)
 
-    def __getattr__(self, name: str) -> np.ndarray:
-        arrays = self.__dict__.get("arrays", {})
-        if name in arrays:
-            return arrays[name]
-        raise AttributeError(name)
+    def impacts(self, threshold: float = 1.1) -> list[dict[str, Any]]:
+        """Every impact of the run: where the contact force exceeds ``threshold`` × static load.
+
+        Samples above the threshold less than a quarter revolution apart form one impact; each
+        is reported at its largest recorded contact force, with the largest pad force around it
+        (within a quarter revolution).
+        """
+        case = self.metadata["case"]
+        static = VehicleParams.model_validate(case["vehicle"]).wheel_load
+        a = self.arrays
+        t, fn = a["time"], a["normal_force"]
+        above = np.flatnonzero(fn > threshold * static)
+        if len(above) == 0:
+            return []
+        quarter = 0.5 * np.pi * case["wheel"]["r_w"] / case["speed"]
+        breaks = np.flatnonzero(np.diff(t[above]) > quarter) + 1
+        l_sl = case["track"]["l_sl"]
+        out = []
+        for group in np.split(above, breaks):
+            k = int(group[np.argmax(fn[group])])
+            near = np.abs(t - t[k]) <= quarter
+            x = float(a["wheel_x"][k])
+            out.append(
+                {
+                    "time_s": float(t[k]),
+                    "wheel_x_m": x,
+                    "bay": int(np.floor(x / l_sl)) + 1,
+                    "bay_fraction": float(x / l_sl - np.floor(x / l_sl)),
+                    "contact_force_kn": float(fn[k]) / 1e3,
+                    "pad_force_kn": float(a["pad_force"][near].max()) / 1e3,
+                }
+            )
+        return out
 
     def window_summary(self, start: float, end: float) -> dict[str, Any]:
         """Peaks of the recorded samples between ``start`` and ``end`` [s] (one impact of a run).
@@ -147,6 +176,7 @@ class Result:
             "impact_bay": p["impact_bay"],
             "steps": self.metadata["steps"],
             "wall_time_s": self.metadata["wall_time_s"],
+            "impacts": self.impacts(),
         }
 
     def save(self, path: str | Path) -> Path:

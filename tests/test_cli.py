@@ -24,6 +24,7 @@ SUMMARY_KEYS = {
     "impact_bay",
     "steps",
     "wall_time_s",
+    "impacts",
 }
 
 
@@ -144,3 +145,12 @@ def test_result_channels_are_consistent(tmp_path: Path) -> None:
     n = len(result.arrays["time"])
     assert result.arrays["pad_force"].shape == (n, 60)
     assert np.all(np.diff(result.arrays["time"]) > 0)
+
+
+def test_every_step_records_every_step(tmp_path: Path) -> None:
+    out = tmp_path / "e.npz"
+    args = ["simulate", "--duration-s", "0.002", "--impact-time-s", "0.001", "--dt-s", "1e-5"]
+    assert main([*args, "--every-step", "--out", str(out), "--no-progress"]) == 0
+    result = Result.load(out)
+    assert len(result.arrays["time"]) == 201
+    np.testing.assert_allclose(np.diff(result.arrays["time"]), 1e-5, rtol=1e-9)

@@ -133,3 +133,28 @@ def test_result_file_round_trip(impact_result: Result, tmp_path: Path) -> None:
         meta = json.loads(str(data["metadata"]))
     assert meta["channels"]["pad_force"]["unit"] == "N"
     assert SystemModel.build(impact_window()).n_dofs == meta["dofs"]
+
+
+def test_every_revolution_gives_one_impact() -> None:
+    case = paper_case(speed_kmh=100, impact_time=0.05, duration=0.2, dt=1e-5)
+    result = simulate(case)
+    impacts = result.impacts()
+    assert len(impacts) == 2
+    period = 2 * math.pi * case.wheel.r_w / case.speed
+    spacing = impacts[1]["time_s"] - impacts[0]["time_s"]
+    assert spacing == pytest.approx(period, rel=0.02)
+    assert impacts[0]["bay"] == 44
+    for hit in impacts:
+        assert hit["contact_force_kn"] > 1.5 * case.vehicle.wheel_load / 1e3
+        assert 0 < hit["pad_force_kn"] < hit["contact_force_kn"]
+    assert max(h["contact_force_kn"] for h in impacts) * 1e3 == pytest.approx(
+        result.peaks["normal_force"], rel=0.01
+    )
+
+
+def test_single_impact_window(impact_result: Result) -> None:
+    (hit,) = impact_result.impacts()
+    assert hit["bay"] == 44
+    assert hit["contact_force_kn"] * 1e3 == pytest.approx(
+        impact_result.peaks["normal_force"], rel=1e-3
+    )
