@@ -29,8 +29,8 @@ def hermite(s: float, le: float, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def profile_lookup(table: np.ndarray, slope_table: np.ndarray, pos: float) -> tuple[float, float]:
-    """Linear interpolation of the tabulated Δr and dΔr/dθ at table position ``pos``.
+def profile_lookup(table: np.ndarray, pos: float) -> float:
+    """Linear interpolation of a table over one revolution at table position ``pos``.
 
     ``pos`` = θ·n/(2π) for a table of n intervals over one revolution, wrapped into [0, n).
     """
@@ -38,10 +38,7 @@ def profile_lookup(table: np.ndarray, slope_table: np.ndarray, pos: float) -> tu
     k = int(pos)
     if k >= n:
         k = n - 1
-    frac = pos - k
-    dev = table[k] + frac * (table[k + 1] - table[k])
-    slope = slope_table[k] + frac * (slope_table[k + 1] - slope_table[k])
-    return dev, slope
+    return table[k] + (pos - k) * (table[k + 1] - table[k])
 
 
 @njit(cache=True)
@@ -109,7 +106,7 @@ def evaluate_contact(
     wheel_x: float,
     first_element: int,
     q_s: np.ndarray,
-    v_s: np.ndarray,
+    qdot_s: np.ndarray,
     c_v: float,
     xi: np.ndarray,
     cos_alpha: np.ndarray,
@@ -117,6 +114,7 @@ def evaluate_contact(
     table_pos: np.ndarray,
     table: np.ndarray,
     slope_table: np.ndarray,
+    curvature_table: np.ndarray,
     block_max: np.ndarray,
     block: int,
     rail_le: float,
@@ -136,7 +134,7 @@ def evaluate_contact(
     element_force: np.ndarray,
     totals: np.ndarray,
 ) -> int:
-    """Contact forces on S and their tangent for the iterate (q_s, v_s).
+    """Contact forces on S and their tangent for the iterate (q_s, qdot_s).
 
     S = [z1, φ, rail DOFs of the nodes from ``first_element`` on]. Fills ``q_out`` (|S|),
     ``jac`` (|S|×|S|, ∂q/∂q_S + c_v·∂q/∂q̇_S), ``element_force`` and ``totals`` =
@@ -147,8 +145,8 @@ def evaluate_contact(
     n_s = q_s.shape[0]
     z1 = q_s[0]
     phi = q_s[1]
-    z1_dot = v_s[0]
-    omega = v_s[1]
+    z1_dot = qdot_s[0]
+    omega = qdot_s[1]
     n_tab = table.shape[0] - 1
     inv_le = 1.0 / rail_le
     for i in range(n_s):
@@ -190,6 +188,8 @@ def evaluate_contact(
     delta = np.empty(n_pts)
     ddot = np.empty(n_pts)
     dgphi = np.empty(n_pts)
+    d2gphi = np.empty(n_pts)
+    dddot_dphi = np.empty(n_pts)
     rho = np.empty(n_pts)
     dev_pt = np.empty(n_pts)
     herm = np.empty((n_pts, 4))
@@ -197,6 +197,8 @@ def evaluate_contact(
     for j in range(p_lo, p_hi + 1):
         x = wheel_x + xi[j]
         e = int(math.floor(x * inv_le))
+        # stay inside S even when rounding puts a point at the end of the line on a node
+        e = min(max(e, first_element), first_element + (n_s - 2) // 2 - 2)
         hermite(x * inv_le - e, rail_le, herm[j])
         c = 2 + 2 * (e - first_element)
         col[j] = c
@@ -204,17 +206,22 @@ def evaluate_contact(
         wd = 0.0
         for k in range(4):
             w += herm[j, k] * q_s[c + k]
-            wd += herm[j, k] * v_s[c + k]
+            wd += herm[j, k] * qdot_s[c + k]
         pos = base + table_pos[j]
         if pos < 0.0:
             pos += n_tab
         elif pos >= n_tab:
             pos -= n_tab
-        dev, slope = profile_lookup(table, slope_table, pos)
+        dev = profile_lookup(table, pos)
+        slope = profile_lookup(slope_table, pos)
+        curv = profile_lookup(curvature_table, pos)
         dev_pt[j] = dev
         g = -xi[j] * xi[j] / (2.0 * r_w) + dev * cos_alpha[j]
         dgphi[j] = slope * cos_alpha[j]
+        d2gphi[j] = curv * cos_alpha[j]
         dgxi = -xi[j] / r_w + (slope - dev * tan_alpha[j]) / r_w
+        # ∂δ̇/∂φ through the rolling terms of the penetration rate
+        dddot_dphi[j] = -speed * (curv - slope * tan_alpha[j]) / r_w + omega * d2gphi[j]
         delta[j] = z1 - w + g
         ddot[j] = z1_dot - wd - speed * dgxi + omega * dgphi[j]
         rho[j] = r_w - z1 + w
@@ -223,6 +230,7 @@ def evaluate_contact(
     nshape = np.empty(3)
     fnod = np.empty(3)
     kc = np.empty((3, 3))
+    cl = np.empty((3, 3))
     dforce = np.empty((3, n_s))
     at_end = 0
     for e in range(e_lo, e_hi + 1):
@@ -247,6 +255,7 @@ def evaluate_contact(
             fnod[a] = 0.0
             for b in range(3):
                 kc[a, b] = 0.0
+                cl[a, b] = 0.0
         for part in range(n_parts):
             lo = edges[part, 0]
             span = edges[part, 1] - lo
@@ -271,6 +280,7 @@ def evaluate_contact(
                     fnod[a] += wq * pressure * nshape[a]
                     for b in range(3):
                         kc[a, b] += kk * nshape[a] * nshape[b]
+                        cl[a, b] += cc * nshape[a] * nshape[b]
         # dF_a/dq_S = Σ_b kc[a, b]·B_b, with B_b = [1, ∂g/∂φ, −H at the rail columns];
         # nonzero only in columns 0, 1 and c_lo … c_hi + 3
         c_lo = min(col[p0], col[p0 + 2])
@@ -284,7 +294,7 @@ def evaluate_contact(
                 pb = p0 + b
                 kab = kc[a, b]
                 dforce[a, 0] += kab
-                dforce[a, 1] += kab * dgphi[pb]
+                dforce[a, 1] += kab * dgphi[pb] + cl[a, b] * dddot_dphi[pb]
                 cb = col[pb]
                 for k in range(4):
                     dforce[a, cb + k] -= kab * herm[pb, k]
@@ -295,6 +305,7 @@ def evaluate_contact(
             # normal part: Q = −Bᵀ F and J = −Bᵀ ∂F/∂q
             q_out[0] -= fa
             q_out[1] -= fa * dgphi[pa]
+            jac[1, 1] -= fa * d2gphi[pa]
             for k in range(4):
                 q_out[ca + k] += fa * herm[pa, k]
             for idx in range(2 + c_hi - c_lo):

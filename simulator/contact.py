@@ -100,7 +100,7 @@ class StepGeometry:
 class ContactState:
     """The contact's forces on S and their effective tangent, with the recorded quantities."""
 
-    q: FloatArray  # generalised contact forces on S (down positive; φ in the rolling sense)
+    forces: FloatArray  # generalised contact forces on S (down positive; φ in the rolling sense)
     jacobian: FloatArray  # ∂q/∂q_S + c_v·∂q/∂q̇_S
     normal_force: float
     friction_force: float
@@ -153,9 +153,9 @@ class LineContact:
 
     def geometry(self, wheel_x: float) -> StepGeometry:
         """The rail elements under the contact line and the DOF set S for the wheel at x."""
-        le = self.rail_element_length
-        first = int(np.floor((wheel_x + self.xi[0]) / le))
-        last = int(np.floor((wheel_x + self.xi[-1]) / le)) + 1
+        inv_le = 1.0 / self.rail_element_length
+        first = int(np.floor((wheel_x + self.xi[0]) * inv_le))
+        last = int(np.floor((wheel_x + self.xi[-1]) * inv_le)) + 1
         if first < 0 or last >= len(self.rail_dofs):
             raise ContactWindowError("the contact line left the modelled rail")
         rail = self.rail_dofs[first : last + 1].reshape(-1)
@@ -166,12 +166,12 @@ class LineContact:
         self,
         geom: StepGeometry,
         q_s: FloatArray,
-        v_s: FloatArray,
+        qdot_s: FloatArray,
         c_v: float,
         *,
         check_window: bool = True,
     ) -> ContactState:
-        """Contact forces on S for displacements ``q_s`` and velocities ``v_s`` of S.
+        """Contact forces on S for displacements ``q_s`` and velocities ``qdot_s`` of S.
 
         ``c_v`` is ∂q̇/∂q of the integrator (γ/(βΔt) for Newmark; 0 for a static solve).
         """
@@ -184,7 +184,7 @@ class LineContact:
             geom.wheel_x,
             geom.first_element,
             np.ascontiguousarray(q_s, dtype=np.float64),
-            np.ascontiguousarray(v_s, dtype=np.float64),
+            np.ascontiguousarray(qdot_s, dtype=np.float64),
             float(c_v),
             self.xi,
             self.cos_alpha,
@@ -192,6 +192,7 @@ class LineContact:
             self._table_pos,
             self.profile.table,
             self.profile.slope_table,
+            self.profile.curvature_table,
             self.profile.block_max,
             self.profile.block,
             self.rail_element_length,
@@ -224,7 +225,7 @@ class LineContact:
             radius = self.r_w + float(self.profile.deviation(np.array([q_s[1]]))[0][0])
             slip = 0.0
         return ContactState(
-            q=q_out,
+            forces=q_out,
             jacobian=jac,
             normal_force=total,
             friction_force=float(totals[1]),
@@ -232,6 +233,12 @@ class LineContact:
             radius=radius,
             element_force=self._element_force.copy(),
         )
+
+    def largest_gap(self, phi: float) -> float:
+        """Largest g over the contact line at wheel rotation φ: how far the wheel's lowest point
+        reaches below (+) or stays above (−) a round wheel's [m]."""
+        dev, _ = self.profile.deviation(self.alpha + phi)
+        return float(np.max(-(self.xi**2) / (2 * self.r_w) + dev * self.cos_alpha))
 
     def rail_point_load(self, x: float, load: float) -> tuple[IntArray, FloatArray]:
         """DOFs and consistent nodal forces of a vertical point load at track position x."""

@@ -62,7 +62,9 @@ class VehicleParams(_Model):
         "whose weight is 100 kN.",
         gt=0,
     )
-    i_wy: float = _q(65.0, "kg·m²", "mass moment of inertia of the wheel(set) about its axle Y")
+    i_wy: float = _q(
+        65.0, "kg·m²", "mass moment of inertia of the wheel(set) about its axle Y", gt=0
+    )
     drive_torque: float = _q(
         0.0,
         "N·m",
@@ -252,6 +254,8 @@ class ScaleDefect(_Model):
             raise ValueError("n_points must be odd and at least 3 (quadratic elements)")
         if abs(self.layers[0].half_length - 0.5) > 1e-12 or self.layers[0].centre != 0.0:
             raise ValueError("layer 1 spans the whole scale: half_length 0.5, centre 0")
+        if not any(layer.height > 0 for layer in self.layers):
+            raise ValueError("at least one layer needs a relative height above 0")
         return self
 
 
@@ -263,7 +267,9 @@ class FlatDefect(_Model):
     shape: Literal["fresh", "worn"] = Field(
         "worn", description="'fresh': sharp-edged chord; 'worn': rounded, depth L²/(16·R_W)"
     )
-    angle: float = _q(0.0, "rad", "wheel rotation from the start until the flat's centre is down")
+    angle: float = _q(
+        0.0, "rad", "wheel rotation from the start until the flat's centre is down", ge=0
+    )
 
 
 Defect = Annotated[ScaleDefect | FlatDefect, Field(discriminator="kind")]

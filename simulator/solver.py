@@ -68,10 +68,12 @@ class Simulation:
         scale = np.where(rail_rotation, self.model.layout.element_length, 1.0)
         return np.where(dofs == ROTATION, self.case.wheel.r_w, scale)
 
-    def static_equilibrium(self) -> FloatArray:
-        """Displacements at rest with the wheel at its start position (Newton on K·q = F_g + F_c).
+    def static_equilibrium(self, omega: float | None = None) -> FloatArray:
+        """Displacements at the start position under gravity (Newton on K·q = F_g + F_c).
 
-        The rotation DOF has no static stiffness and stays at 0.
+        The contact is evaluated for a wheel rolling at ``omega`` (default V/R_W) without
+        vertical motion, the state the run starts from. The rotation DOF has no static stiffness
+        and stays at 0.
         """
         model, case = self.model, self.case
         n = model.n_dofs
@@ -91,17 +93,20 @@ class Simulation:
         k_tt = model.stiffness[track][:, track].tocsc()
         q[track] = spla.spsolve(k_tt, f_track[track])
         w_centre = float(point_forces @ q[point_dofs]) / load
-        z = w_centre + (load / model.c_h) ** (2.0 / 3.0)
+        # lowest point of the wheel over the contact line: below R_W over a flat, above on a scale
+        z = w_centre + (load / model.c_h) ** (2.0 / 3.0) - self.contact.largest_gap(0.0)
         d = vehicle_static_deflections(case.vehicle)
         q[3] = z
         q[2] = z + d[2]
         q[1] = q[2] + d[1]
         q[0] = q[1] + d[0]
         position = {int(dof): i for i, dof in enumerate(keep)}
+        rolling = np.zeros(len(geom.dofs))
+        rolling[1] = case.speed / case.wheel.r_w if omega is None else omega
         for _ in range(self.case.solver.max_iterations):
-            state = self.contact.evaluate(geom, q[geom.dofs], np.zeros(len(geom.dofs)), 0.0)
+            state = self.contact.evaluate(geom, q[geom.dofs], rolling, 0.0)
             residual = model.stiffness @ q - f
-            residual[geom.dofs] -= state.q
+            residual[geom.dofs] -= state.forces
             s_idx = [position[int(dof)] for dof in geom.dofs if int(dof) != ROTATION]
             s_loc = [i for i, dof in enumerate(geom.dofs) if int(dof) != ROTATION]
             jac = sp.coo_matrix(
@@ -124,9 +129,9 @@ class Simulation:
         nominal = self.case.speed / self.case.wheel.r_w
 
         def moment(omega: float) -> float:
-            v_s = np.zeros(len(geom.dofs))
-            v_s[1] = omega
-            return float(self.contact.evaluate(geom, q_s, v_s, 0.0).q[1]) + (
+            qdot_s = np.zeros(len(geom.dofs))
+            qdot_s[1] = omega
+            return float(self.contact.evaluate(geom, q_s, qdot_s, 0.0).forces[1]) + (
                 self.case.vehicle.drive_torque
             )
 
@@ -145,8 +150,10 @@ class Simulation:
         chol = BandedCholesky(a_eff)
         n_steps = int(round(sol.duration / sol.dt))
         q = self.static_equilibrium()
+        omega = self.steady_rolling_speed(q)
+        q = self.static_equilibrium(omega)
         v = np.zeros(model.n_dofs)
-        v[ROTATION] = self.steady_rolling_speed(q)
+        v[ROTATION] = omega
         a = np.zeros(model.n_dofs)
         f = model.gravity
         mass, damping = model.mass, model.damping
@@ -167,11 +174,19 @@ class Simulation:
                     geom.dofs, chol, self._scale(geom.dofs), contact_set
                 )
             state = self._newton(
-                geom, contact_set.g, nm, q_star, q, v, a, contact_set.guess(), contact_set.scale
+                geom,
+                contact_set.flexibility,
+                nm,
+                q_star,
+                q,
+                v,
+                a,
+                contact_set.guess(),
+                contact_set.scale,
             )
-            contact_set.advance(state.q)
+            contact_set.advance(state.forces)
             columns = contact_set.columns
-            q_new = q_star + columns @ state.q
+            q_new = q_star + columns @ state.forces
             v_new = nm.velocity(q_new, q, v, a)
             a_new = nm.acceleration(q_new, q, v, a)
             q, v, a = q_new, v_new, a_new
@@ -185,7 +200,7 @@ class Simulation:
     def _newton(
         self,
         geom: StepGeometry,
-        g: FloatArray,
+        flexibility: FloatArray,
         nm: NewmarkCoefficients,
         q_star: FloatArray,
         q: FloatArray,
@@ -196,20 +211,22 @@ class Simulation:
     ) -> ContactState:
         """Solve q_S = q*_S + G·F_S(q_S) by Newton–Raphson (eq. (17) condensed on S).
 
-        Starts from the previous step's contact forces; converged when the residual, in
-        metres (rotation times R_W), is below the tolerance.
+        Starts from the contact forces extrapolated from the last two steps; converged when
+        the residual, in metres (rotations times R_W or the rail element length), is below the
+        tolerance.
         """
         dofs = geom.dofs
         q_old, v_old, a_old = q[dofs], v[dofs], a[dofs]
-        q_s = q_star[dofs] + g @ forces_guess
+        q_s = q_star[dofs] + flexibility @ forces_guess
         tol = self.case.solver.tolerance
         for _ in range(self.case.solver.max_iterations):
-            v_s = nm.velocity(q_s, q_old, v_old, a_old)
-            state = self.contact.evaluate(geom, q_s, v_s, nm.a1)
-            residual = q_s - q_star[dofs] - g @ state.q
+            qdot_s = nm.velocity(q_s, q_old, v_old, a_old)
+            state = self.contact.evaluate(geom, q_s, qdot_s, nm.a1)
+            residual = q_s - q_star[dofs] - flexibility @ state.forces
             if np.max(np.abs(residual) * scale) < tol:
                 return state
-            q_s = q_s - np.linalg.solve(np.eye(len(dofs)) - g @ state.jacobian, residual)
+            tangent = np.eye(len(dofs)) - flexibility @ state.jacobian
+            q_s = q_s - np.linalg.solve(tangent, residual)
         raise ConvergenceError(
             f"Newton–Raphson did not converge in {self.case.solver.max_iterations} iterations "
             f"(|residual| = {np.max(np.abs(residual) * scale):.3e} m); try a smaller dt"
@@ -222,7 +239,7 @@ class _ContactSet:
 
     dofs: NDArray[np.int64]
     columns: FloatArray  # A₀⁻¹[:, S]
-    g: FloatArray  # A₀⁻¹[S, S]
+    flexibility: FloatArray  # G = A₀⁻¹[S, S]
     scale: FloatArray
     forces: FloatArray  # contact forces on S at the last step
     previous: FloatArray | None = None  # and at the step before
@@ -244,7 +261,9 @@ class _ContactSet:
                 j = where.get(int(d))
                 if j is not None:
                     forces[i] = before.forces[j]
-        return cls(dofs=dofs, columns=columns, g=columns[dofs], scale=scale, forces=forces)
+        return cls(
+            dofs=dofs, columns=columns, flexibility=columns[dofs], scale=scale, forces=forces
+        )
 
     def guess(self) -> FloatArray:
         """Contact forces extrapolated linearly from the last two steps."""

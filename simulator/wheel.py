@@ -43,7 +43,8 @@ def quadratic_profile(
 
     ``nodes`` are the N_P angles θ_1 < … < θ_NP (odd count: elements θ_i, θ_i+1, θ_i+2 with the
     mid-node in the middle, as in eq. (4)); ``values`` the radius deviation at them. Returns
-    the deviation and its derivative d/dθ at ``theta``; zero outside [θ_1, θ_NP].
+    the deviation and its derivative d/dθ at ``theta``; zero outside [θ_1, θ_NP] (the zone's
+    Heaviside steps of eqs (2)–(3)).
     """
     theta = np.asarray(theta, dtype=float)
     starts = nodes[0:-1:2]
@@ -54,9 +55,9 @@ def quadratic_profile(
     n1, n2, n3 = shape_functions(xi)
     d1, d2, d3 = shape_function_derivatives(xi)
     v0, v1, v2 = values[2 * element], values[2 * element + 1], values[2 * element + 2]
-    inside = (theta >= nodes[0]) & (theta <= nodes[-1])
-    value = np.where(inside, n1 * v0 + n2 * v1 + n3 * v2, 0.0)
-    slope = np.where(inside, (d1 * v0 + d2 * v1 + d3 * v2) / (t2 - t0), 0.0)
+    inside = heaviside(theta - nodes[0]) * heaviside(nodes[-1] - theta)  # zone II of eq. (2)
+    value = inside * (n1 * v0 + n2 * v1 + n3 * v2)
+    slope = inside * (d1 * v0 + d2 * v1 + d3 * v2) / (t2 - t0)
     return value, slope
 
 
@@ -204,6 +205,7 @@ class WheelProfile:
     r_w: float
     table: FloatArray  # Δr at θ_k = k·2π/n, k = 0..n (last = first)
     slope_table: FloatArray  # dΔr/dθ at the same points
+    curvature_table: FloatArray  # d²Δr/dθ² at the same points
 
     @classmethod
     def from_params(cls, wheel: WheelParams) -> WheelProfile:
@@ -213,11 +215,14 @@ class WheelProfile:
         dev = defect_deviation(theta, wheel)
         if wheel.representation == "fourier":
             dev = fourier_truncate(dev, wheel.n_harmonics)
-        slope = np.gradient(np.concatenate([dev[-1:], dev, dev[:1]]), TWO_PI / n)[1:-1]
+        step = TWO_PI / n
+        slope = np.gradient(np.concatenate([dev[-1:], dev, dev[:1]]), step)[1:-1]
+        curvature = np.gradient(np.concatenate([slope[-1:], slope, slope[:1]]), step)[1:-1]
         return cls(
             r_w=wheel.r_w,
             table=np.concatenate([dev, dev[:1]]),
             slope_table=np.concatenate([slope, slope[:1]]),
+            curvature_table=np.concatenate([curvature, curvature[:1]]),
         )
 
     block: int = 256
@@ -250,8 +255,3 @@ class WheelProfile:
     def max_height(self) -> float:
         """Largest radius above nominal [m]."""
         return float(self.table.max())
-
-    @property
-    def max_depth(self) -> float:
-        """Largest depth below nominal [m] (positive for a flat)."""
-        return float(-self.table.min())

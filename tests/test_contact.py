@@ -119,7 +119,7 @@ def test_rolling_wheel_does_not_slip_and_a_skidding_one_does() -> None:
     assert skid.friction_force == pytest.approx(mu * skid.normal_force, rel=1e-9)
     assert skid.slip_speed == pytest.approx(speed)
     # friction on the skidding wheel spins it up: positive moment in the rolling sense
-    assert skid.q[1] > 0
+    assert skid.forces[1] > 0
 
 
 def test_scale_lifts_the_contact_and_resists_rotation_while_climbing() -> None:
@@ -127,7 +127,7 @@ def test_scale_lifts_the_contact_and_resists_rotation_while_climbing() -> None:
     sim = _simulation(wheel=WheelParams(defects=(scale,)), speed=1e-9)
     _, state = _contact_state(sim, 1e-4)
     assert state.normal_force > 10 * sim.model.c_h * 1e-4**1.5  # the scale digs in hard
-    assert state.q[1] < 0  # climbing the scale's leading flank brakes the rotation
+    assert state.forces[1] < 0  # climbing the scale's leading flank brakes the rotation
 
 
 def test_tangent_matches_finite_differences() -> None:
@@ -149,8 +149,16 @@ def test_tangent_matches_finite_differences() -> None:
     for col in [0, *range(2, n)]:
         dq = np.zeros(n)
         dq[col] = h
-        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).q
-        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).q
+        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
+        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
         fd = (plus - minus) / (2 * h)
         scale_ = np.abs(state.jacobian).max()
         np.testing.assert_allclose(state.jacobian[:, col], fd, atol=2e-4 * scale_, rtol=2e-3)
+    # the rotation column: the profile's slope and curvature come from tables, so agreement is
+    # to the table's resolution; a small step keeps the slip within the friction's linear range
+    dq = np.zeros(n)
+    dq[1] = 1e-10
+    plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
+    minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
+    fd = (plus - minus) / 2e-10
+    np.testing.assert_allclose(state.jacobian[:, 1], fd, rtol=0.01, atol=1e-3 * np.abs(fd).max())

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from simulator.model import SystemModel, vehicle_static_deflections
-from simulator.params import GRAVITY, VehicleParams, paper_case
+from simulator.params import GRAVITY, FlatDefect, VehicleParams, WheelParams, paper_case
 from simulator.results import Result
 from simulator.solver import Simulation, simulate
 from simulator.wheel import WheelProfile
@@ -158,3 +158,42 @@ def test_single_impact_window(impact_result: Result) -> None:
     assert hit["contact_force_kn"] * 1e3 == pytest.approx(
         impact_result.peaks["normal_force"], rel=1e-3
     )
+
+
+@pytest.mark.parametrize(
+    "flat",
+    [FlatDefect(length=0.06, angle=0.0), FlatDefect(length=0.03, shape="fresh", angle=0.0)],
+    ids=["worn-60mm", "fresh-30mm"],
+)
+def test_static_equilibrium_with_a_flat_under_the_wheel(flat: FlatDefect) -> None:
+    case = impact_window().model_copy(update={"wheel": WheelParams(defects=(flat,))})
+    sim = Simulation.build(case)
+    q = sim.static_equilibrium()
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    rolling = np.zeros(len(geom.dofs))
+    rolling[1] = case.speed / case.wheel.r_w
+    state = sim.contact.evaluate(geom, q[geom.dofs], rolling, 0.0)
+    assert state.normal_force == pytest.approx(case.vehicle.wheel_load, rel=1e-9)
+    # the wheel sits lower than on a round wheel, by about the flat's depth
+    round_wheel = Simulation.build(impact_window()).static_equilibrium()
+    assert q[3] - round_wheel[3] > 0.5 * flat.length**2 / (16 * case.wheel.r_w)
+
+
+def test_start_is_in_equilibrium_when_a_scale_is_already_in_contact() -> None:
+    """The static state is solved for the rolling wheel the run starts with: no start-up jolt."""
+    case = paper_case(impact_time=0.0035, duration=0.0005)
+    sim = Simulation.build(case)
+    q = sim.static_equilibrium()
+    omega = sim.steady_rolling_speed(q)
+    q = sim.static_equilibrium(omega)
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    rolling = np.zeros(len(geom.dofs))
+    rolling[1] = omega
+    state = sim.contact.evaluate(geom, q[geom.dofs], rolling, 0.0)
+    xi = sim.contact.xi_elements
+    assert state.element_force @ xi / state.normal_force > 0.01  # carried by the scale ahead
+    residual = sim.model.stiffness @ q - sim.model.gravity
+    residual[geom.dofs] -= state.forces
+    residual[4] = 0.0  # the rotation: steady rolling, checked below
+    assert np.max(np.abs(residual)) < 1e-6 * case.vehicle.wheel_load
+    assert abs(state.forces[1]) < 1e-4 * case.vehicle.wheel_load * case.wheel.r_w
