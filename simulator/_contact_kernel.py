@@ -117,6 +117,8 @@ def evaluate_contact(
     curvature_table: np.ndarray,
     block_max: np.ndarray,
     block: int,
+    rail_table: np.ndarray,
+    rail_step: float,
     rail_le: float,
     r_w: float,
     speed: float,
@@ -166,6 +168,15 @@ def evaluate_contact(
         w_low = min(w_low, q_s[c])
         theta_max = max(theta_max, abs(q_s[c + 1]))
     w_low -= (8.0 / 27.0) * rail_le * theta_max
+    # the rail surface's shallowest point under the line (a depression r > 0 lowers it)
+    r_low = 0.0
+    if rail_table.shape[0] > 1:
+        r_low = 1e300
+        k_first = max(0, int(math.floor((wheel_x + xi[0]) / rail_step)))
+        k_last = min(rail_table.shape[0] - 1, int(math.ceil((wheel_x + xi[n_pts - 1]) / rail_step)))
+        for k in range(k_first, k_last + 1):
+            r_low = min(r_low, rail_table[k])
+    w_low += r_low
     base = (phi % TWO_PI) * (n_tab / TWO_PI)
     b_lo = int(math.floor((base + table_pos[0]) / block)) - 1
     b_hi = int(math.floor((base + table_pos[n_pts - 1]) / block)) + 1
@@ -212,6 +223,10 @@ def evaluate_contact(
             pos += n_tab
         elif pos >= n_tab:
             pos -= n_tab
+        r = 0.0
+        if rail_table.shape[0] > 1:
+            r = profile_lookup(rail_table, min(max(x / rail_step, 0.0), rail_table.shape[0] - 1.0))
+        w += r
         dev = profile_lookup(table, pos)
         slope = profile_lookup(slope_table, pos)
         curv = profile_lookup(curvature_table, pos)

@@ -6,7 +6,8 @@ points each (the points move with the wheel centre). At each point the penetrati
     δ_j = z_1 − w(x_j) + g_j,   g_j = −ξ_j²/(2R_W) + Δr(θ_j)·cos α_j,
 
 where z_1 is the displacement of the mass in contact (down positive), w(x) the rail deflection
-(Hermite interpolation of the rail finite elements), ξ_j the offset ahead of the wheel centre,
+(Hermite interpolation of the rail finite elements) plus the depression of the rail surface
+(dipped welds, irregularity; :mod:`simulator.rail`), ξ_j the offset ahead of the wheel centre,
 α_j = asin(ξ_j/R_W), θ_j = α_j + φ the material angle and Δr the wheel's radius deviation. The
 smooth part is Hertz's parabolic gap (Johnson 1985, §4.1).
 
@@ -123,6 +124,7 @@ class LineContact:
         z1_dof: int,
         phi_dof: int,
         speed: float,
+        rail_surface: tuple[FloatArray, float] | None = None,
     ) -> None:
         self.params = params
         self.profile = profile
@@ -147,6 +149,8 @@ class LineContact:
         self.phi_dof = phi_dof
         n_tab = len(profile.table) - 1
         self._table_pos = self.alpha * (n_tab / (2 * np.pi))
+        # depression of the rail top along the track (welds, roughness); one zero: a smooth rail
+        self.rail_table, self.rail_step = rail_surface or (np.zeros(1), 1.0)
         self._reg = 0 if params.friction_regularisation == "atan" else 1
         self._element_force = np.zeros(n_el)
         self._totals = np.zeros(4)
@@ -195,6 +199,8 @@ class LineContact:
             self.profile.curvature_table,
             self.profile.block_max,
             self.profile.block,
+            self.rail_table,
+            self.rail_step,
             self.rail_element_length,
             self.r_w,
             self.speed,

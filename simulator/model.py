@@ -16,7 +16,13 @@ from numpy.typing import NDArray
 
 from simulator.hertz import hertz_constant
 from simulator.params import GRAVITY, Case, VehicleParams
-from simulator.track import TrackLayout, _Assembler, assemble_track, track_layout
+from simulator.track import (
+    TrackLayout,
+    _Assembler,
+    assemble_track,
+    support_factors,
+    track_layout,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -66,6 +72,8 @@ class SystemModel:
     stiffness: sp.csr_matrix
     gravity: FloatArray
     c_h: float
+    pad_stiffness: FloatArray  # per sleeper [N/m]
+    pad_damping: FloatArray  # per sleeper [N·s/m]
 
     @property
     def n_dofs(self) -> int:
@@ -77,10 +85,10 @@ class SystemModel:
         n = VEHICLE_DOFS + layout.n_dofs
         m_t, c_t, k_t = assemble_track(case.track, layout, n)
         m_v, c_v, k_v = vehicle_matrices(case.vehicle)
-        pad = sp.csr_matrix((n - VEHICLE_DOFS, n - VEHICLE_DOFS))
+        no_track = sp.csr_matrix((n - VEHICLE_DOFS, n - VEHICLE_DOFS))
 
         def full(vehicle_block: FloatArray, track_part: sp.csr_matrix) -> sp.csr_matrix:
-            return (sp.block_diag([sp.csr_matrix(vehicle_block), pad]) + track_part).tocsr()
+            return (sp.block_diag([sp.csr_matrix(vehicle_block), no_track]) + track_part).tocsr()
 
         gravity = np.zeros(n)
         gravity[:4] = np.array(case.vehicle.masses) * GRAVITY
@@ -95,9 +103,12 @@ class SystemModel:
             nu_rail=case.track.nu_r,
             wheel_transverse_radius=contact.wheel_transverse_radius,
         )
+        pad_factor = support_factors(case.track)[0]
         return cls(
             case=case,
             layout=layout,
+            pad_stiffness=case.track.k_pad * pad_factor,
+            pad_damping=case.track.c_pad * pad_factor,
             mass=full(m_v, m_t),
             damping=full(c_v, c_t),
             stiffness=full(k_v, k_t),
@@ -107,7 +118,8 @@ class SystemModel:
 
     def pad_forces(self, q: FloatArray, v: FloatArray) -> FloatArray:
         """Force in every rail pad, compression positive [N] (rows: time if q is 2-D)."""
-        tr = self.case.track
         rail_w = self.layout.rail[self.layout.sleeper_node, 0]
         sl = self.layout.sleeper
-        return tr.k_pad * (q[..., rail_w] - q[..., sl]) + tr.c_pad * (v[..., rail_w] - v[..., sl])
+        return self.pad_stiffness * (q[..., rail_w] - q[..., sl]) + self.pad_damping * (
+            v[..., rail_w] - v[..., sl]
+        )

@@ -106,6 +106,50 @@ class VehicleParams(_Model):
         return (self.c_bg4, self.c_bg3, self.c_bg2)
 
 
+class SupportChange(_Model):
+    """A sleeper whose support differs from the rest (a soft pad, a voided sleeper)."""
+
+    sleeper: int = _q(..., "-", "sleeper number (1 = first)", ge=1)
+    pad_factor: float = _q(1.0, "-", "factor on the pad's stiffness and damping", gt=0)
+    ballast_factor: float = _q(
+        1.0,
+        "-",
+        "factor on the sleeper–ballast stiffness and damping (k_s34, c_s34); about 0.01 for a "
+        "voided, nearly unsupported sleeper",
+        gt=0,
+    )
+
+
+class DippedWeld(_Model):
+    """A localised dip of the rail surface (dipped weld or joint): (d/2)·(1 − cos 2πs/L)."""
+
+    position: float = _q(..., "m", "track position of the dip's centre")
+    depth: float = _q(0.5e-3, "m", "depth d of the dip", gt=0)
+    length: float = _q(0.4, "m", "length L of the dip", gt=0)
+
+
+class Roughness(_Model):
+    """Random vertical rail irregularity from a one-sided spectral density, seeded.
+
+    S(Ω) = A_v·Ω_c² / ((Ω² + Ω_r²)(Ω² + Ω_c²)) [m²/(rad/m)], the German track spectrum (low
+    irregularity: A_v = 4.032·10⁻⁷ m·rad, Ω_c = 0.8246 rad/m, Ω_r = 0.0206 rad/m; high
+    irregularity: A_v = 1.080·10⁻⁶), between the wavelengths given.
+    """
+
+    a_v: float = _q(4.032e-7, "m·rad", "spectrum level A_v (German low irregularity)", gt=0)
+    omega_c: float = _q(0.8246, "rad/m", "cut-off wavenumber Ω_c", gt=0)
+    omega_r: float = _q(0.0206, "rad/m", "cut-off wavenumber Ω_r", gt=0)
+    wavelength_min: float = _q(0.05, "m", "shortest wavelength", gt=0)
+    wavelength_max: float = _q(20.0, "m", "longest wavelength", gt=0)
+    seed: int = _q(0, "-", "seed of the random phases")
+
+    @model_validator(mode="after")
+    def _band(self) -> Roughness:
+        if self.wavelength_min >= self.wavelength_max:
+            raise ValueError("wavelength_min must be below wavelength_max")
+        return self
+
+
 class TrackParams(_Model):
     """Rail on pads, sleepers and a three-layer roadbed (Table A1 of the scale paper)."""
 
@@ -153,6 +197,28 @@ class TrackParams(_Model):
     c_s11: float = _q(10e3, "N·s/m", "shear damping between adjacent soil masses", ge=0)
     c_s22: float = _q(13e3, "N·s/m", "shear damping between adjacent subballast masses", ge=0)
     c_s33: float = _q(15e3, "N·s/m", "shear damping between adjacent ballast masses", ge=0)
+    support_changes: tuple[SupportChange, ...] = Field(
+        default=(), description="sleepers whose support differs (soft pad, voided sleeper)"
+    )
+    dipped_welds: tuple[DippedWeld, ...] = Field(
+        default=(), description="localised dips of the rail surface (welds, joints)"
+    )
+    roughness: Roughness | None = Field(
+        default=None, description="random vertical rail irregularity; None: a smooth rail"
+    )
+    rail_profile_step: float = _q(
+        1e-3, "m", "spacing of the tabulated rail surface (welds, roughness)", gt=0
+    )
+
+    @model_validator(mode="after")
+    def _changes_on_track(self) -> TrackParams:
+        for change in self.support_changes:
+            if change.sleeper > self.n_sleepers:
+                raise ValueError(
+                    f"support change at sleeper {change.sleeper}: the track has only "
+                    f"{self.n_sleepers} sleepers"
+                )
+        return self
 
     @property
     def length(self) -> float:

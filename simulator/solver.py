@@ -22,6 +22,7 @@ from simulator.model import (
 )
 from simulator.newmark import BandedCholesky, NewmarkCoefficients
 from simulator.params import Case
+from simulator.rail import rail_surface
 from simulator.results import Result, ResultRecorder
 from simulator.wheel import WheelProfile
 
@@ -55,6 +56,7 @@ class Simulation:
             CONTACT_MASS,
             ROTATION,
             case.speed,
+            rail_surface(case.track) if _rough(case) else None,
         )
         return cls(case=case, model=model, profile=profile, contact=contact)
 
@@ -273,6 +275,11 @@ class _ContactSet:
 
     def advance(self, forces: FloatArray) -> None:
         self.previous, self.forces = self.forces, forces
+
+
+def _rough(case: Case) -> bool:
+    """Whether the rail surface is anything but smooth."""
+    return bool(case.track.dipped_welds) or case.track.roughness is not None
 
 
 def simulate(case: Case, progress: Callable[[float], None] | None = None) -> Result:

@@ -111,10 +111,11 @@ class _Assembler:
         self.cols.append(cc.ravel())
         self.vals.append(np.asarray(matrix, dtype=float).ravel())
 
-    def link(self, a: IntArray, b: IntArray | None, value: float) -> None:
-        """Springs or dampers of ``value`` between DOFs ``a`` and ``b`` (None: the ground)."""
+    def link(self, a: IntArray, b: IntArray | None, value: float | FloatArray) -> None:
+        """Springs or dampers of ``value`` (one, or one per link) between DOFs ``a`` and ``b``
+        (None: the ground)."""
         a = np.atleast_1d(a)
-        ones = np.full(len(a), value)
+        ones = np.broadcast_to(np.asarray(value, dtype=float), (len(a),)).copy()
         self.rows.append(a)
         self.cols.append(a)
         self.vals.append(ones)
@@ -138,6 +139,16 @@ class _Assembler:
         )
 
 
+def support_factors(track: TrackParams) -> tuple[FloatArray, FloatArray]:
+    """Per-sleeper factors on the pad and on the sleeper–ballast link (``support_changes``)."""
+    pad = np.ones(track.n_sleepers)
+    ballast = np.ones(track.n_sleepers)
+    for change in track.support_changes:
+        pad[change.sleeper - 1] *= change.pad_factor
+        ballast[change.sleeper - 1] *= change.ballast_factor
+    return pad, ballast
+
+
 def assemble_track(
     track: TrackParams, layout: TrackLayout, n: int
 ) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
@@ -151,10 +162,11 @@ def assemble_track(
         k.block(dofs, ke)
         m.block(dofs, me)
     rail_w = layout.rail[layout.sleeper_node, 0]
-    k.link(rail_w, layout.sleeper, track.k_pad)
-    c.link(rail_w, layout.sleeper, track.c_pad)
-    chain = [
-        (layout.sleeper, layout.ballast, track.k_s34, track.c_s34),
+    pad, ballast = support_factors(track)
+    k.link(rail_w, layout.sleeper, track.k_pad * pad)
+    c.link(rail_w, layout.sleeper, track.c_pad * pad)
+    chain: list[tuple[IntArray, IntArray, float | FloatArray, float | FloatArray]] = [
+        (layout.sleeper, layout.ballast, track.k_s34 * ballast, track.c_s34 * ballast),
         (layout.ballast, layout.subballast, track.k_s23, track.c_s23),
         (layout.subballast, layout.soil, track.k_s12, track.c_s12),
     ]
