@@ -2,7 +2,7 @@
 // on, and prints what it found as one JSON object: the header, the channels, message counts
 // (counted while reading, and from the statistics record), the metadata records, the /pass record,
 // the first block of every pad-load channel (log time and first samples, decoded from base64
-// little-endian float32) and the first preview message. No Scalewatch code is involved.
+// little-endian float32) and the first three preview messages. No Scalewatch code is involved.
 //
 //   node tests/node/read_mcap.mjs FILE.mcap
 import { open } from "node:fs/promises";
@@ -46,7 +46,7 @@ const channels = [...reader.channelsById.values()].map((channel) => {
 
 const counts = {};
 const firstBlocks = {};
-let preview = null;
+const previews = [];
 let passRecord = null;
 let previousLogTime = -1n;
 let inLogTimeOrder = true;
@@ -64,8 +64,8 @@ for await (const message of reader.readMessages({ validateCrcs: true })) {
       values.push(view.getFloat32(4 * i, true));
     }
     firstBlocks[topic] = { logTime: message.logTime.toString(), count: bytes.byteLength / 4, values };
-  } else if (topic === "/preview/pad_load" && preview === null) {
-    preview = { logTime: message.logTime.toString(), data: decoded() };
+  } else if (topic === "/preview/pad_load" && previews.length < 3) {
+    previews.push({ logTime: message.logTime.toString(), data: decoded() });
   } else if (topic === "/pass") {
     passRecord = decoded();
   }
@@ -96,7 +96,7 @@ console.log(
     metadata,
     pass: passRecord,
     firstBlocks,
-    preview,
+    previews,
     inLogTimeOrder,
   }),
 );
