@@ -18,14 +18,20 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
-def hermite(s: float, le: float, out: np.ndarray) -> None:
-    """Cubic Hermite shape functions of a beam element at s ∈ [0, 1] for (w1, θ1, w2, θ2)."""
+def hermite(s: float, le: float, phi: float, out: np.ndarray) -> None:
+    """Deflection shape functions of a beam element at s ∈ [0, 1] for (w1, θ1, w2, θ2).
+
+    φ = 12EI/(κGA·l²): 0 gives the cubic Hermite functions of the Euler–Bernoulli element; φ > 0
+    the interdependent functions of the Timoshenko element (Reddy 1997, Commun. Numer. Methods
+    Eng. 13, 495–510).
+    """
     s2 = s * s
     s3 = s2 * s
-    out[0] = 1.0 - 3.0 * s2 + 2.0 * s3
-    out[1] = le * (s - 2.0 * s2 + s3)
-    out[2] = 3.0 * s2 - 2.0 * s3
-    out[3] = le * (-s2 + s3)
+    inv = 1.0 / (1.0 + phi)
+    out[0] = (2.0 * s3 - 3.0 * s2 - phi * s + 1.0 + phi) * inv
+    out[1] = le * (s3 - (2.0 + 0.5 * phi) * s2 + (1.0 + 0.5 * phi) * s) * inv
+    out[2] = (-2.0 * s3 + 3.0 * s2 + phi * s) * inv
+    out[3] = le * (s3 - (1.0 - 0.5 * phi) * s2 - 0.5 * phi * s) * inv
 
 
 @njit(cache=True)
@@ -120,6 +126,7 @@ def evaluate_contact(
     rail_table: np.ndarray,
     rail_step: float,
     rail_le: float,
+    rail_phi: float,
     r_w: float,
     speed: float,
     k_l: float,
@@ -210,7 +217,7 @@ def evaluate_contact(
         e = int(math.floor(x * inv_le))
         # stay inside S even when rounding puts a point at the end of the line on a node
         e = min(max(e, first_element), first_element + (n_s - 2) // 2 - 2)
-        hermite(x * inv_le - e, rail_le, herm[j])
+        hermite(x * inv_le - e, rail_le, rail_phi, herm[j])
         c = 2 + 2 * (e - first_element)
         col[j] = c
         w = 0.0

@@ -125,6 +125,7 @@ class LineContact:
         phi_dof: int,
         speed: float,
         rail_surface: tuple[FloatArray, float] | None = None,
+        rail_phi: float = 0.0,
     ) -> None:
         self.params = params
         self.profile = profile
@@ -144,6 +145,7 @@ class LineContact:
         self.cos_alpha = np.cos(self.alpha)
         self.tan_alpha = np.tan(self.alpha)
         self.rail_element_length = rail_element_length
+        self.rail_phi = rail_phi  # shear parameter of the rail elements (0: Euler–Bernoulli)
         self.rail_dofs = rail_dofs  # (n_nodes, 2): global DOFs (w, θ) of each rail node
         self.z1_dof = z1_dof
         self.phi_dof = phi_dof
@@ -202,6 +204,7 @@ class LineContact:
             self.rail_table,
             self.rail_step,
             self.rail_element_length,
+            self.rail_phi,
             self.r_w,
             self.speed,
             self.k_l,
@@ -251,5 +254,5 @@ class LineContact:
         le = self.rail_element_length
         e = int(np.floor(x / le))
         h = np.empty(4)
-        kernel.hermite(x / le - e, le, h)
+        kernel.hermite(x / le - e, le, self.rail_phi, h)
         return self.rail_dofs[e : e + 2].reshape(-1), load * h

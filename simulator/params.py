@@ -169,6 +169,23 @@ class TrackParams(_Model):
     a_r: float = _q(82.9e-4, "m²", "cross-sectional area of the rail", gt=0)
     rho_r: float = _q(7850.0, "kg/m³", "rail density (m_r ≈ rho_r·a_r)", gt=0)
     nu_r: float = _q(0.30, "-", "Poisson's ratio of the rail", gt=-1, lt=0.5)
+    rail_beam: Literal["euler_bernoulli", "timoshenko"] = Field(
+        "euler_bernoulli",
+        description="rail elements: Euler–Bernoulli, or Timoshenko (shear deformation and rotary "
+        "inertia, Przemieniecki 1968)",
+    )
+    shear_coefficient: float = _q(
+        0.4, "-", "Timoshenko shear coefficient κ of the rail section", gt=0, le=1
+    )
+    rail_temperature_rise: float = _q(
+        0.0,
+        "K",
+        "rail temperature above its neutral (stress-free) temperature; > 0 compresses the rail "
+        "by N = E·A·α·ΔT",
+    )
+    thermal_expansion: float = _q(
+        1.15e-5, "1/K", "thermal expansion coefficient α of rail steel", gt=0
+    )
     rail_crown_radius: float = _q(
         0.300,
         "m",
@@ -219,6 +236,16 @@ class TrackParams(_Model):
                     f"{self.n_sleepers} sleepers"
                 )
         return self
+
+    @property
+    def axial_force(self) -> float:
+        """Axial force in the rail, tension positive [N]: −E·A·α·ΔT."""
+        return -self.e_r * self.a_r * self.thermal_expansion * self.rail_temperature_rise
+
+    @property
+    def shear_modulus(self) -> float:
+        """G = E/(2(1 + ν)) of the rail [Pa]."""
+        return self.e_r / (2 * (1 + self.nu_r))
 
     @property
     def length(self) -> float:

@@ -24,6 +24,7 @@ from simulator.newmark import BandedCholesky, NewmarkCoefficients
 from simulator.params import Case
 from simulator.rail import rail_surface
 from simulator.results import Result, ResultRecorder
+from simulator.track import rail_shear_parameter
 from simulator.wheel import WheelProfile
 
 FloatArray = NDArray[np.float64]
@@ -57,6 +58,7 @@ class Simulation:
             ROTATION,
             case.speed,
             rail_surface(case.track) if _rough(case) else None,
+            rail_shear_parameter(case.track, model.layout.element_length),
         )
         return cls(case=case, model=model, profile=profile, contact=contact)
 

@@ -53,6 +53,126 @@ def beam_consistent_mass(mass_per_length: float, length: float) -> FloatArray:
     )
 
 
+def timoshenko_stiffness(ei: float, kga: float, length: float) -> FloatArray:
+    """Timoshenko beam element stiffness for (w1, θ1, w2, θ2), φ = 12EI/(κGA·l²).
+
+    Przemieniecki (1968), *Theory of Matrix Structural Analysis*, McGraw-Hill, §5.6; with θ the
+    rotation of the cross-section. φ = 0 gives :func:`beam_stiffness`.
+    """
+    el = length
+    phi = 12 * ei / (kga * el**2)
+    return (ei / ((1 + phi) * el**3)) * np.array(
+        [
+            [12, 6 * el, -12, 6 * el],
+            [6 * el, (4 + phi) * el**2, -6 * el, (2 - phi) * el**2],
+            [-12, -6 * el, 12, -6 * el],
+            [6 * el, (2 - phi) * el**2, -6 * el, (4 + phi) * el**2],
+        ]
+    )
+
+
+def timoshenko_mass(
+    mass_per_length: float, rho_i: float, ei: float, kga: float, length: float
+) -> FloatArray:
+    """Consistent Timoshenko element mass: translation plus rotary inertia ρI (Przemieniecki).
+
+    φ = 12EI/(κGA·l²); φ = 0 and ρI = 0 give :func:`beam_consistent_mass`.
+    """
+    el = length
+    p = 12 * ei / (kga * el**2)
+    a = mass_per_length * el / (210 * (1 + p) ** 2)
+    m11 = 70 * p**2 + 147 * p + 78
+    m12 = (35 * p**2 + 77 * p + 44) * el / 4
+    m13 = 35 * p**2 + 63 * p + 27
+    m14 = (35 * p**2 + 63 * p + 26) * el / 4
+    m22 = (7 * p**2 + 14 * p + 8) * el**2 / 4
+    m24 = (7 * p**2 + 14 * p + 6) * el**2 / 4
+    translation = a * np.array(
+        [
+            [m11, m12, m13, -m14],
+            [m12, m22, m14, -m24],
+            [m13, m14, m11, -m12],
+            [-m14, -m24, -m12, m22],
+        ]
+    )
+    b = rho_i / (30 * (1 + p) ** 2 * el)
+    r12 = (3 - 15 * p) * el
+    r22 = (10 * p**2 + 5 * p + 4) * el**2
+    r24 = (5 * p**2 - 5 * p - 1) * el**2
+    rotary = b * np.array(
+        [
+            [36, r12, -36, r12],
+            [r12, r22, -r12, r24],
+            [-36, -r12, 36, -r12],
+            [r12, r24, -r12, r22],
+        ]
+    )
+    return translation + rotary
+
+
+def geometric_stiffness(axial_force: float, length: float) -> FloatArray:
+    """Geometric (stress) stiffness of a beam element under axial force N, tension positive.
+
+    K_G = N/(30l)·[[36, 3l, −36, 3l], [3l, 4l², −3l, −l²], …] (Przemieniecki 1968, §15): a
+    compressive N lowers the bending stiffness, as in the beam-column equation.
+    """
+    el = length
+    return (axial_force / (30 * el)) * np.array(
+        [
+            [36, 3 * el, -36, 3 * el],
+            [3 * el, 4 * el**2, -3 * el, -(el**2)],
+            [-36, -3 * el, 36, -3 * el],
+            [3 * el, -(el**2), -3 * el, 4 * el**2],
+        ]
+    )
+
+
+def rail_shear_parameter(track: TrackParams, length: float) -> float:
+    """φ = 12EI/(κGA·l²) of the rail elements; 0 for Euler–Bernoulli."""
+    if track.rail_beam != "timoshenko":
+        return 0.0
+    kga = track.shear_coefficient * track.shear_modulus * track.a_r
+    return 12 * track.e_r * track.j_ry / (kga * length**2)
+
+
+def rail_element_matrices(track: TrackParams, length: float) -> tuple[FloatArray, FloatArray]:
+    """Stiffness (with the axial force's geometric stiffness) and mass of one rail element."""
+    ei = track.e_r * track.j_ry
+    if track.rail_beam == "timoshenko":
+        kga = track.shear_coefficient * track.shear_modulus * track.a_r
+        k = timoshenko_stiffness(ei, kga, length)
+        m = timoshenko_mass(track.m_r, track.rho_r * track.j_ry, ei, kga, length)
+    else:
+        k = beam_stiffness(ei, length)
+        m = beam_consistent_mass(track.m_r, length)
+    if track.axial_force != 0.0:
+        k = k + geometric_stiffness(track.axial_force, length)
+    return k, m
+
+
+def timoshenko_pinned_frequency(track: TrackParams, span: float, mode: int = 1) -> float:
+    """Frequency of a simply supported Timoshenko beam of ``span``, mode n [Hz].
+
+    With k = nπ/span, the lower root in ω² of EI·k⁴ − ρA·ω² − ρI·(1 + E/(κG))·k²·ω² +
+    (ρ²I/(κG))·ω⁴ = 0 (Timoshenko 1921; Han, Benaroya & Wei 1999, J. Sound Vib. 225, 935–988).
+    """
+    k = mode * np.pi / span
+    ei = track.e_r * track.j_ry
+    rho, i, kg = track.rho_r, track.j_ry, track.shear_coefficient * track.shear_modulus
+    a2 = rho**2 * i / kg
+    a1 = -(track.m_r + rho * i * (1 + track.e_r / kg) * k**2)
+    a0 = ei * k**4
+    omega2 = (-a1 - np.sqrt(a1**2 - 4 * a2 * a0)) / (2 * a2)
+    return float(np.sqrt(omega2) / (2 * np.pi))
+
+
+def beam_column_frequency(track: TrackParams, span: float, mode: int = 1) -> float:
+    """Simply supported Euler–Bernoulli beam under axial force N: ω² = (EI·k⁴ + N·k²)/m [Hz]."""
+    k = mode * np.pi / span
+    omega2 = (track.e_r * track.j_ry * k**4 + track.axial_force * k**2) / track.m_r
+    return float(np.sqrt(omega2) / (2 * np.pi))
+
+
 @dataclass(frozen=True)
 class TrackLayout:
     """DOF numbers of the track (global, starting at ``offset``)."""
@@ -155,8 +275,7 @@ def assemble_track(
     """Mass, damping and stiffness matrices of the track in an n-DOF system."""
     m, c, k = _Assembler(), _Assembler(), _Assembler()
     le = layout.element_length
-    ke = beam_stiffness(track.e_r * track.j_ry, le)
-    me = beam_consistent_mass(track.m_r, le)
+    ke, me = rail_element_matrices(track, le)
     for e in range(len(layout.rail) - 1):
         dofs = np.concatenate([layout.rail[e], layout.rail[e + 1]])
         k.block(dofs, ke)
