@@ -1,9 +1,11 @@
 """The assembled vehicle–track system: DOFs, M, C, K and the gravity load of eq. (14).
 
 DOFs (displacements down positive): 0 car body m_bg4, 1 bogie m_bg3, 2 wheelset m_bg2,
-3 mass in contact m_bg1, 4 wheel rotation φ (rolling sense positive), then the track
-(:mod:`simulator.track`). The vehicle and the track are coupled only through the nonlinear
-contact, so [M], [C] and [K] hold no vehicle–track terms.
+3 mass in contact m_bg1, 4 wheel rotation φ (rolling sense positive) of the leading wheel; the
+same five for every further wheel (wheel i at 5i … 5i + 4, :func:`wheel_dofs`), then the track
+(:mod:`simulator.track`). The vehicles and the track are coupled only through the nonlinear
+contacts, so [M], [C] and [K] hold no vehicle–track terms, and the wheels are coupled only
+through the track.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from simulator.hertz import hertz_constant
-from simulator.params import GRAVITY, Case, VehicleParams
+from simulator.params import GRAVITY, Case, VehicleParams, WheelParams
 from simulator.track import (
     TrackLayout,
     _Assembler,
@@ -50,6 +52,25 @@ def vehicle_matrices(vehicle: VehicleParams) -> tuple[FloatArray, FloatArray, Fl
     )
 
 
+def wheel_dofs(wheel: int) -> NDArray[np.int64]:
+    """Global DOFs (car body, bogie, wheelset, contact mass, rotation) of wheel ``wheel``."""
+    return VEHICLE_DOFS * wheel + np.arange(VEHICLE_DOFS, dtype=np.int64)
+
+
+def wheel_hertz_constant(case: Case, wheel: WheelParams) -> float:
+    """C_H of one wheel on the rail: ``contact.c_h`` or exact Hertz theory for its radius."""
+    contact = case.contact
+    return contact.c_h or hertz_constant(
+        wheel_radius=wheel.r_w,
+        rail_crown_radius=case.track.rail_crown_radius,
+        e_wheel=contact.e_w,
+        nu_wheel=contact.nu_w,
+        e_rail=case.track.e_r,
+        nu_rail=case.track.nu_r,
+        wheel_transverse_radius=contact.wheel_transverse_radius,
+    )
+
+
 def vehicle_static_deflections(vehicle: VehicleParams) -> FloatArray:
     """Static compressions of the three links (m4–m3, m3–m2, m2–m1) under gravity [m].
 
@@ -71,9 +92,14 @@ class SystemModel:
     damping: sp.csr_matrix
     stiffness: sp.csr_matrix
     gravity: FloatArray
-    c_h: float
+    c_h: float  # the leading wheel's
     pad_stiffness: FloatArray  # per sleeper [N/m]
     pad_damping: FloatArray  # per sleeper [N·s/m]
+    c_h_wheels: tuple[float, ...] = ()  # C_H of every wheel, leading first
+
+    @property
+    def n_wheels(self) -> int:
+        return self.case.n_wheels
 
     @property
     def n_dofs(self) -> int:
@@ -81,39 +107,35 @@ class SystemModel:
 
     @classmethod
     def build(cls, case: Case) -> SystemModel:
-        layout = track_layout(case.track, VEHICLE_DOFS)
-        n = VEHICLE_DOFS + layout.n_dofs
+        n_vehicle = VEHICLE_DOFS * case.n_wheels
+        layout = track_layout(case.track, n_vehicle)
+        n = n_vehicle + layout.n_dofs
         m_t, c_t, k_t = assemble_track(case.track, layout, n)
-        m_v, c_v, k_v = vehicle_matrices(case.vehicle)
-        no_track = sp.csr_matrix((n - VEHICLE_DOFS, n - VEHICLE_DOFS))
+        blocks = [vehicle_matrices(spec.vehicle) for spec in case.wheels]
+        no_track = sp.csr_matrix((n - n_vehicle, n - n_vehicle))
 
-        def full(vehicle_block: FloatArray, track_part: sp.csr_matrix) -> sp.csr_matrix:
-            return (sp.block_diag([sp.csr_matrix(vehicle_block), no_track]) + track_part).tocsr()
+        def full(which: int, track_part: sp.csr_matrix) -> sp.csr_matrix:
+            vehicles = [sp.csr_matrix(block[which]) for block in blocks]
+            return (sp.block_diag([*vehicles, no_track]) + track_part).tocsr()
 
         gravity = np.zeros(n)
-        gravity[:4] = np.array(case.vehicle.masses) * GRAVITY
-        gravity[ROTATION] = case.vehicle.drive_torque
-        contact = case.contact
-        c_h = contact.c_h or hertz_constant(
-            wheel_radius=case.wheel.r_w,
-            rail_crown_radius=case.track.rail_crown_radius,
-            e_wheel=contact.e_w,
-            nu_wheel=contact.nu_w,
-            e_rail=case.track.e_r,
-            nu_rail=case.track.nu_r,
-            wheel_transverse_radius=contact.wheel_transverse_radius,
-        )
+        for i, spec in enumerate(case.wheels):
+            dofs = wheel_dofs(i)
+            gravity[dofs[:4]] = np.array(spec.vehicle.masses) * GRAVITY
+            gravity[dofs[ROTATION]] = spec.vehicle.drive_torque
+        c_h_wheels = tuple(wheel_hertz_constant(case, spec.wheel) for spec in case.wheels)
         pad_factor = support_factors(case.track)[0]
         return cls(
             case=case,
             layout=layout,
             pad_stiffness=case.track.k_pad * pad_factor,
             pad_damping=case.track.c_pad * pad_factor,
-            mass=full(m_v, m_t),
-            damping=full(c_v, c_t),
-            stiffness=full(k_v, k_t),
+            mass=full(0, m_t),
+            damping=full(1, c_t),
+            stiffness=full(2, k_t),
             gravity=gravity,
-            c_h=c_h,
+            c_h=c_h_wheels[0],
+            c_h_wheels=c_h_wheels,
         )
 
     def pad_forces(self, q: FloatArray, v: FloatArray) -> FloatArray:

@@ -12,7 +12,9 @@ for them are in ``docs/model.md``.
 
 from __future__ import annotations
 
+import itertools
 import math
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -380,6 +382,36 @@ class SolverParams(_Model):
     )
 
 
+class AxleParams(_Model):
+    """A further wheel on the same rail, behind the leading one (Simulator II: several wheels).
+
+    Each wheel has its own four-mass chain (the shares of car body, bogie and wheelset it carries,
+    Fig. 4 of the scale paper) and its own rotation; the wheels are coupled through the track.
+    """
+
+    offset: float = _q(
+        ...,
+        "m",
+        "distance behind the leading wheel along the track (1.85 m: the second wheelset of a "
+        "bogie)",
+        gt=0,
+    )
+    wheel: WheelParams = Field(default_factory=WheelParams, description="its radius and defects")
+    vehicle: VehicleParams | None = Field(
+        default=None, description="its four-mass chain; None: the leading wheel's (Case.vehicle)"
+    )
+
+
+@dataclass(frozen=True)
+class WheelSpec:
+    """One wheel of a case, leading (offset 0) or further behind: position, wheel, vehicle."""
+
+    offset: float
+    wheel: WheelParams
+    vehicle: VehicleParams
+    field: str  # the case field that defines it, for error messages
+
+
 class Case(_Model):
     """One simulator run: vehicle, track, contact, wheel and its defects, speed and solver."""
 
@@ -392,17 +424,58 @@ class Case(_Model):
     contact: ContactParams = Field(default_factory=ContactParams)
     wheel: WheelParams = Field(default_factory=WheelParams)
     solver: SolverParams = Field(default_factory=SolverParams)
+    axles: tuple[AxleParams, ...] = Field(
+        default=(),
+        description="further wheels behind the leading one (wheel, vehicle) on the same rail",
+    )
+
+    @property
+    def wheels(self) -> tuple[WheelSpec, ...]:
+        """Every wheel, the leading one (``wheel``, ``vehicle``) first, then ``axles``."""
+        lead = WheelSpec(offset=0.0, wheel=self.wheel, vehicle=self.vehicle, field="wheel_start")
+        behind = (
+            WheelSpec(
+                offset=axle.offset,
+                wheel=axle.wheel,
+                vehicle=axle.vehicle or self.vehicle,
+                field=f"axles[{i}].offset",
+            )
+            for i, axle in enumerate(self.axles)
+        )
+        return (lead, *behind)
+
+    @property
+    def n_wheels(self) -> int:
+        return 1 + len(self.axles)
 
     @model_validator(mode="after")
     def _wheel_stays_on_track(self) -> Case:
         margin = 5 * self.track.l_sl
-        end = self.wheel_start + self.speed * self.solver.duration
-        if self.wheel_start < margin or end > self.track.length - margin:
-            raise ValueError(
-                f"the wheel runs from x = {self.wheel_start:.2f} m to {end:.2f} m, but it must "
-                f"stay at least 5 bays ({margin:.2f} m) inside the {self.track.length:.2f} m "
-                f"track: add sleepers (track.n_sleepers) or shorten the run"
-            )
+        for spec in self.wheels:
+            start = self.wheel_start - spec.offset
+            end = start + self.speed * self.solver.duration
+            if start < margin or end > self.track.length - margin:
+                which = "the wheel" if spec.offset == 0 else f"the wheel of {spec.field}"
+                raise ValueError(
+                    f"{which} runs from x = {start:.2f} m to {end:.2f} m, but it must "
+                    f"stay at least 5 bays ({margin:.2f} m) inside the {self.track.length:.2f} m "
+                    f"track: add sleepers (track.n_sleepers) or shorten the run"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _wheels_do_not_overlap(self) -> Case:
+        """Offsets distinct and wheels at least their radii apart (a wheel is 2·R_W long)."""
+        specs = sorted(self.wheels, key=lambda spec: spec.offset)
+        for ahead, behind in itertools.pairwise(specs):
+            gap = behind.offset - ahead.offset
+            if gap <= ahead.wheel.r_w + behind.wheel.r_w:
+                raise ValueError(
+                    f"{behind.field} = {behind.offset:.3f} m puts that wheel {gap:.3f} m behind "
+                    f"the one at offset {ahead.offset:.3f} m ({ahead.field}): offsets must be "
+                    f"distinct and at least the sum of the two radii "
+                    f"({ahead.wheel.r_w + behind.wheel.r_w:.3f} m) apart"
+                )
         return self
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,8 +17,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.model import MASS_NAMES, ROTATION
-from simulator.params import VehicleParams
+from simulator.model import MASS_NAMES, ROTATION, wheel_dofs
+from simulator.params import Case, VehicleParams
 
 if TYPE_CHECKING:
     from simulator.contact import ContactState
@@ -47,12 +48,39 @@ CHANNELS: dict[str, tuple[str, str]] = {
     "pressure_xi": ("m", "offset of each contact element ahead of the wheel centre"),
     "pressure": ("N/m", "contact pressure per unit length of every element at pressure_time"),
     "pressure_at_peak": ("N/m", "contact pressure distribution at the peak normal force"),
+    "wheel_offset": ("m", "distance of every wheel behind the leading one (0 for the leading)"),
+    "normal_force_wheels": ("N", "contact normal force of every wheel (columns: wheels)"),
+    "friction_force_wheels": ("N", "contact friction force of every wheel (columns: wheels)"),
+    "slip_speed_wheels": ("m/s", "force-weighted slip speed of every wheel (columns: wheels)"),
+    "omega_wheels": ("rad/s", "angular velocity Ω of every wheel (columns: wheels)"),
+    "omega_dot_wheels": ("rad/s²", "angular acceleration Ω̇ of every wheel (columns: wheels)"),
+    "radius_wheels": ("m", "radius at the contact of every wheel (columns: wheels)"),
+    "displacement_wheels": (
+        "m",
+        "displacement of car body, bogie, wheelset, contact mass of every wheel (n, wheels, 4)",
+    ),
+    "velocity_wheels": (
+        "m/s",
+        "velocity of car body, bogie, wheelset, contact mass of every wheel (n, wheels, 4)",
+    ),
+    "acceleration_wheels": (
+        "m/s²",
+        "acceleration of car body, bogie, wheelset, contact mass of every wheel (n, wheels, 4)",
+    ),
 }
+WHEEL_SCALARS = ("normal_force", "friction_force", "slip_speed", "omega", "omega_dot", "radius")
+WHEEL_VECTORS = ("displacement", "velocity", "acceleration")
 
 
 def case_hash(case_json: str) -> str:
     """SHA-256 of the canonical JSON of a case: the identity of a run."""
     return hashlib.sha256(case_json.encode()).hexdigest()
+
+
+def canonical_case_json(case: Case) -> str:
+    """The case's JSON; without ``axles`` when there are none, so that a one-wheel case keeps
+    the identity (and hash) it had before several wheels were possible."""
+    return case.model_dump_json(exclude={"axles"} if not case.axles else None)
 
 
 def code_version() -> str:
@@ -219,6 +247,10 @@ class ResultRecorder:
         n_pr = n_steps // self.pressure_every + 1
         n_sl = sim.case.track.n_sleepers
         n_el = sim.contact.n_elements
+        n_w = len(sim.wheels)
+        dofs = np.array([wheel_dofs(i) for i in range(n_w)])
+        self.mass_dofs = dofs[:, :4]
+        self.rotation_dofs = dofs[:, ROTATION]
         self.scalars = {
             name: np.zeros(n_rec)
             for name in (
@@ -238,6 +270,10 @@ class ResultRecorder:
             "acceleration": np.zeros((n_rec, 4)),
             "pad_force": np.zeros((n_rec, n_sl)),
         }
+        self.wheel_arrays = {f"{name}_wheels": np.zeros((n_rec, n_w)) for name in WHEEL_SCALARS}
+        self.wheel_arrays.update(
+            {f"{name}_wheels": np.zeros((n_rec, n_w, 4)) for name in WHEEL_VECTORS}
+        )
         self.pressure_time = np.zeros(n_pr)
         self.pressure = np.zeros((n_pr, n_el), dtype=np.float32)
         self.pressure_at_peak = np.zeros(n_el)
@@ -253,6 +289,8 @@ class ResultRecorder:
             "pad_force": 0.0,
             "pad_force_time": 0.0,
             "pad_force_sleeper": 0,
+            "normal_force_wheels": [0.0] * n_w,
+            "normal_force_time_wheels": [0.0] * n_w,
         }
         self._acc_peak = np.zeros(4)
 
@@ -263,12 +301,22 @@ class ResultRecorder:
         q: FloatArray,
         v: FloatArray,
         a: FloatArray,
-        state: ContactState,
+        states: Sequence[ContactState],
         force: bool = False,
     ) -> None:
+        """One step: running peaks, and the sample when it falls on the output rate.
+
+        ``states``: every wheel's contact, the leading wheel's first (the channels without
+        ``_wheels`` are the leading wheel's).
+        """
         sim = self.sim
+        state = states[0]
         pads = sim.model.pad_forces(q, v)
         pk = self.peaks
+        for i, st in enumerate(states):
+            if st.normal_force > pk["normal_force_wheels"][i]:
+                pk["normal_force_wheels"][i] = st.normal_force
+                pk["normal_force_time_wheels"][i] = t
         if state.normal_force > pk["normal_force"]:
             pk["normal_force"] = state.normal_force
             pk["normal_force_time"] = t
@@ -297,11 +345,33 @@ class ResultRecorder:
             self.vectors["velocity"][i] = v[:4]
             self.vectors["acceleration"][i] = a[:4]
             self.vectors["pad_force"][i] = pads
+            self._record_wheels(i, q, v, a, states)
             self.n_rec += 1
         if force or step % self.pressure_every == 0:
             self.pressure_time[self.n_pr] = t
             self.pressure[self.n_pr] = state.element_force / sim.contact.element_length
             self.n_pr += 1
+
+    def _record_wheels(
+        self,
+        i: int,
+        q: FloatArray,
+        v: FloatArray,
+        a: FloatArray,
+        states: Sequence[ContactState],
+    ) -> None:
+        """Sample ``i`` of the per-wheel channels."""
+        wa = self.wheel_arrays
+        for j, st in enumerate(states):
+            wa["normal_force_wheels"][i, j] = st.normal_force
+            wa["friction_force_wheels"][i, j] = st.friction_force
+            wa["slip_speed_wheels"][i, j] = st.slip_speed
+            wa["radius_wheels"][i, j] = st.radius
+        wa["omega_wheels"][i] = v[self.rotation_dofs]
+        wa["omega_dot_wheels"][i] = a[self.rotation_dofs]
+        wa["displacement_wheels"][i] = q[self.mass_dofs]
+        wa["velocity_wheels"][i] = v[self.mass_dofs]
+        wa["acceleration_wheels"][i] = a[self.mass_dofs]
 
     def finish(self, *, wall_time: float, steps: int) -> Result:
         sim = self.sim
@@ -313,13 +383,17 @@ class ResultRecorder:
         arrays["pressure_xi"] = sim.contact.xi_elements
         arrays["pressure"] = self.pressure[:m]
         arrays["pressure_at_peak"] = self.pressure_at_peak
+        arrays["wheel_offset"] = np.array([w.spec.offset for w in sim.wheels])
+        arrays.update({k: v[:n] for k, v in self.wheel_arrays.items()})
         peaks = dict(self.peaks)
         peaks["acceleration"] = [float(x) for x in self._acc_peak]
+        peaks["normal_force_wheels"] = list(self.peaks["normal_force_wheels"])
+        peaks["normal_force_time_wheels"] = list(self.peaks["normal_force_time_wheels"])
         l_sl = sim.case.track.l_sl
         x_peak = peaks["normal_force_x"]
         peaks["impact_bay"] = int(np.floor(x_peak / l_sl)) + 1
         peaks["impact_bay_fraction"] = float(x_peak / l_sl - np.floor(x_peak / l_sl))
-        case_json = sim.case.model_dump_json()
+        case_json = canonical_case_json(sim.case)
         metadata = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
@@ -327,6 +401,8 @@ class ResultRecorder:
             "case": json.loads(case_json),
             "case_hash": case_hash(case_json),
             "hertz_constant_n_m1_5": sim.model.c_h,
+            "hertz_constant_wheels_n_m1_5": list(sim.model.c_h_wheels),
+            "wheels": len(sim.wheels),
             "line_stiffness_n_m2": sim.contact.k_l,
             "contact_elements": sim.contact.n_elements,
             "contact_element_length_m": sim.contact.element_length,

@@ -1,9 +1,14 @@
-"""Run one case: static equilibrium, steady rolling, then Newmark + Newton–Raphson in time."""
+"""Run one case: static equilibrium, steady rolling, then Newmark + Newton–Raphson in time.
+
+One wheel or several on the same rail (docs/model.md, "Several wheels"): each wheel has its own
+line contact on its own DOF set S_i; every step solves one Newton–Raphson on the union
+S = S_1 ∪ … ∪ S_n, where the wheels are coupled through G = A₀⁻¹[S, S] (the track).
+"""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,18 +24,40 @@ from simulator.model import (
     VEHICLE_DOFS,
     SystemModel,
     vehicle_static_deflections,
+    wheel_dofs,
 )
 from simulator.newmark import BandedCholesky, NewmarkCoefficients
-from simulator.params import Case
+from simulator.params import Case, WheelSpec
 from simulator.rail import rail_surface
 from simulator.results import Result, ResultRecorder
 from simulator.wheel import WheelProfile
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 class ConvergenceError(RuntimeError):
     """Newton–Raphson did not reach the tolerance in the allowed iterations."""
+
+
+@dataclass(frozen=True)
+class Wheel:
+    """One wheel of the run: its parameters, global DOFs, profile and line contact."""
+
+    spec: WheelSpec
+    dofs: IntArray  # car body, bogie, wheelset, contact mass, rotation
+    profile: WheelProfile
+    contact: LineContact
+    c_h: float
+
+    @property
+    def rotation(self) -> int:
+        return int(self.dofs[ROTATION])
+
+    @property
+    def nominal_omega(self) -> float:
+        """Ω of nominal rolling, V/R_W [rad/s]."""
+        return self.contact.speed / self.spec.wheel.r_w
 
 
 @dataclass
@@ -39,83 +66,135 @@ class Simulation:
 
     case: Case
     model: SystemModel
-    profile: WheelProfile
-    contact: LineContact
+    wheels: tuple[Wheel, ...]
 
     @classmethod
     def build(cls, case: Case) -> Simulation:
         model = SystemModel.build(case)
-        profile = WheelProfile.from_params(case.wheel)
-        contact = LineContact(
-            case.contact,
-            case.wheel,
-            profile,
-            model.c_h,
-            model.layout.element_length,
-            model.layout.rail,
-            CONTACT_MASS,
-            ROTATION,
-            case.speed,
-            rail_surface(case.track) if _rough(case) else None,
-        )
-        return cls(case=case, model=model, profile=profile, contact=contact)
+        surface = rail_surface(case.track) if _rough(case) else None
+        wheels = []
+        for i, spec in enumerate(case.wheels):
+            dofs = wheel_dofs(i)
+            profile = WheelProfile.from_params(spec.wheel)
+            contact = LineContact(
+                case.contact,
+                spec.wheel,
+                profile,
+                model.c_h_wheels[i],
+                model.layout.element_length,
+                model.layout.rail,
+                int(dofs[CONTACT_MASS]),
+                int(dofs[ROTATION]),
+                case.speed,
+                surface,
+            )
+            wheels.append(Wheel(spec, dofs, profile, contact, model.c_h_wheels[i]))
+        return cls(case=case, model=model, wheels=tuple(wheels))
 
-    def wheel_x(self, t: float) -> float:
-        """Track position of the wheel centre at time t [m]."""
-        return self.case.wheel_start + self.case.speed * t
+    @property
+    def contact(self) -> LineContact:
+        """The leading wheel's line contact."""
+        return self.wheels[0].contact
 
-    def _scale(self, dofs: NDArray[np.int64]) -> FloatArray:
+    @property
+    def profile(self) -> WheelProfile:
+        """The leading wheel's profile."""
+        return self.wheels[0].profile
+
+    @property
+    def rotation_dofs(self) -> IntArray:
+        return np.array([w.rotation for w in self.wheels], dtype=np.int64)
+
+    def wheel_x(self, t: float, wheel: int = 0) -> float:
+        """Track position of the centre of wheel ``wheel`` (0: the leading one) at time t [m]."""
+        return self.case.wheel_start - self.wheels[wheel].spec.offset + self.case.speed * t
+
+    def geometries(self, t: float) -> list[StepGeometry]:
+        """Where every wheel's contact line is at time t."""
+        return [w.contact.geometry(self.wheel_x(t, i)) for i, w in enumerate(self.wheels)]
+
+    def _scale(self, dofs: IntArray) -> FloatArray:
         """Weights that turn DOF increments into metres (wheel rotation × R_W, rail × element)."""
         rail_rotation = np.isin(dofs, self.model.layout.rail[:, 1])
         scale = np.where(rail_rotation, self.model.layout.element_length, 1.0)
-        return np.where(dofs == ROTATION, self.case.wheel.r_w, scale)
+        for w in self.wheels:
+            scale = np.where(dofs == w.rotation, w.spec.wheel.r_w, scale)
+        return scale
 
-    def static_equilibrium(self, omega: float | None = None) -> FloatArray:
-        """Displacements at the start position under gravity (Newton on K·q = F_g + F_c).
+    def _omegas(self, omega: float | Sequence[float] | FloatArray | None) -> FloatArray:
+        """Ω of every wheel: ``omega`` (one for all, or one each) or each wheel's V/R_W."""
+        if omega is None:
+            return np.array([w.nominal_omega for w in self.wheels])
+        return np.broadcast_to(np.asarray(omega, dtype=np.float64), (len(self.wheels),)).copy()
 
-        The contact is evaluated for a wheel rolling at ``omega`` (default V/R_W) without
-        vertical motion, the state the run starts from. The rotation DOF has no static stiffness
-        and stays at 0.
-        """
-        model, case = self.model, self.case
+    def _initial_guess(self) -> FloatArray:
+        """Track under every wheel's load as a point load, Hertz approach, vehicle springs."""
+        model = self.model
         n = model.n_dofs
-        keep = np.setdiff1d(np.arange(n), [ROTATION])
-        k_red = model.stiffness[keep][:, keep].tocsc()
-        f = model.gravity.copy()
-        f[ROTATION] = 0.0
-        x0 = self.wheel_x(0.0)
-        geom = self.contact.geometry(x0)
-        load = case.vehicle.wheel_load
-        # initial guess: the track under the wheel load as a point load, Hertz approach, springs
         f_track = np.zeros(n)
-        point_dofs, point_forces = self.contact.rail_point_load(x0, load)
-        f_track[point_dofs] = point_forces
-        track = np.setdiff1d(keep, np.arange(VEHICLE_DOFS))
+        loads = []
+        for i, w in enumerate(self.wheels):
+            load = w.spec.vehicle.wheel_load
+            point_dofs, point_forces = w.contact.rail_point_load(self.wheel_x(0.0, i), load)
+            f_track[point_dofs] += point_forces
+            loads.append((load, point_dofs, point_forces))
+        track = np.arange(VEHICLE_DOFS * len(self.wheels), n)
         q = np.zeros(n)
         k_tt = model.stiffness[track][:, track].tocsc()
         q[track] = spla.spsolve(k_tt, f_track[track])
-        w_centre = float(point_forces @ q[point_dofs]) / load
-        # lowest point of the wheel over the contact line: below R_W over a flat, above on a scale
-        z = w_centre + (load / model.c_h) ** (2.0 / 3.0) - self.contact.largest_gap(0.0)
-        d = vehicle_static_deflections(case.vehicle)
-        q[3] = z
-        q[2] = z + d[2]
-        q[1] = q[2] + d[1]
-        q[0] = q[1] + d[0]
+        for w, (load, point_dofs, point_forces) in zip(self.wheels, loads, strict=True):
+            w_centre = float(point_forces @ q[point_dofs]) / load
+            # lowest point of the wheel over the contact line: below R_W over a flat, above on
+            # a scale
+            z = w_centre + (load / w.c_h) ** (2.0 / 3.0) - w.contact.largest_gap(0.0)
+            d = vehicle_static_deflections(w.spec.vehicle)
+            base = w.dofs
+            q[base[3]] = z
+            q[base[2]] = z + d[2]
+            q[base[1]] = q[base[2]] + d[1]
+            q[base[0]] = q[base[1]] + d[0]
+        return q
+
+    def static_equilibrium(
+        self, omega: float | Sequence[float] | FloatArray | None = None
+    ) -> FloatArray:
+        """Displacements at the start position under gravity (Newton on K·q = F_g + F_c).
+
+        The contacts are evaluated for wheels rolling at ``omega`` (one value for all wheels or
+        one per wheel; default V/R_W) without vertical motion, the state the run starts from.
+        The Newton tangent holds every wheel's contact tangent. The rotation DOFs have no
+        static stiffness and stay at 0.
+        """
+        model = self.model
+        n = model.n_dofs
+        rotations = self.rotation_dofs
+        keep = np.setdiff1d(np.arange(n), rotations)
+        k_red = model.stiffness[keep][:, keep].tocsc()
+        f = model.gravity.copy()
+        f[rotations] = 0.0
+        geoms = self.geometries(0.0)
+        q = self._initial_guess()
         position = {int(dof): i for i, dof in enumerate(keep)}
-        rolling = np.zeros(len(geom.dofs))
-        rolling[1] = case.speed / case.wheel.r_w if omega is None else omega
+        rolling = []
+        for geom, om in zip(geoms, self._omegas(omega), strict=True):
+            r = np.zeros(len(geom.dofs))
+            r[1] = om
+            rolling.append(r)
         for _ in range(self.case.solver.max_iterations):
-            state = self.contact.evaluate(geom, q[geom.dofs], rolling, 0.0)
             residual = model.stiffness @ q - f
-            residual[geom.dofs] -= state.forces
-            s_idx = [position[int(dof)] for dof in geom.dofs if int(dof) != ROTATION]
-            s_loc = [i for i, dof in enumerate(geom.dofs) if int(dof) != ROTATION]
+            rows: list[IntArray] = []
+            cols: list[IntArray] = []
+            vals: list[FloatArray] = []
+            for w, geom, r in zip(self.wheels, geoms, rolling, strict=True):
+                state = w.contact.evaluate(geom, q[geom.dofs], r, 0.0)
+                residual[geom.dofs] -= state.forces
+                s_loc = [i for i, dof in enumerate(geom.dofs) if int(dof) != w.rotation]
+                s_idx = np.array([position[int(geom.dofs[i])] for i in s_loc], dtype=np.int64)
+                rows.append(np.repeat(s_idx, len(s_idx)))
+                cols.append(np.tile(s_idx, len(s_idx)))
+                vals.append(-state.jacobian[np.ix_(s_loc, s_loc)].ravel())
             jac = sp.coo_matrix(
-                (
-                    -state.jacobian[np.ix_(s_loc, s_loc)].ravel(),
-                    (np.repeat(s_idx, len(s_idx)), np.tile(s_idx, len(s_idx))),
-                ),
+                (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                 shape=k_red.shape,
             )
             dq = spla.spsolve((k_red + jac).tocsc(), -residual[keep])
@@ -124,23 +203,28 @@ class Simulation:
                 return q
         raise ConvergenceError("static equilibrium did not converge")
 
-    def steady_rolling_speed(self, q: FloatArray) -> float:
-        """Ω at which the contact gives no moment on the wheel at rest state q [rad/s]."""
-        geom = self.contact.geometry(self.wheel_x(0.0))
+    def steady_rolling_speed(self, q: FloatArray, wheel: int = 0) -> float:
+        """Ω at which the contact gives no moment on wheel ``wheel`` at rest state q [rad/s]."""
+        w = self.wheels[wheel]
+        geom = w.contact.geometry(self.wheel_x(0.0, wheel))
         q_s = q[geom.dofs]
-        nominal = self.case.speed / self.case.wheel.r_w
+        nominal = w.nominal_omega
 
         def moment(omega: float) -> float:
             qdot_s = np.zeros(len(geom.dofs))
             qdot_s[1] = omega
-            return float(self.contact.evaluate(geom, q_s, qdot_s, 0.0).forces[1]) + (
-                self.case.vehicle.drive_torque
+            return float(w.contact.evaluate(geom, q_s, qdot_s, 0.0).forces[1]) + (
+                w.spec.vehicle.drive_torque
             )
 
         lo, hi = 0.99 * nominal, 1.01 * nominal
         if moment(lo) * moment(hi) > 0:
             return nominal
         return float(brentq(moment, lo, hi, xtol=1e-14))
+
+    def steady_rolling_speeds(self, q: FloatArray) -> FloatArray:
+        """Ω of steady rolling of every wheel at rest state q [rad/s]."""
+        return np.array([self.steady_rolling_speed(q, i) for i in range(len(self.wheels))])
 
     def run(self, progress: Callable[[float], None] | None = None) -> Result:
         """Integrate from static equilibrium over the case's duration."""
@@ -152,17 +236,19 @@ class Simulation:
         chol = BandedCholesky(a_eff)
         n_steps = int(round(sol.duration / sol.dt))
         q = self.static_equilibrium()
-        omega = self.steady_rolling_speed(q)
-        q = self.static_equilibrium(omega)
+        omegas = self.steady_rolling_speeds(q)
+        q = self.static_equilibrium(omegas)
         v = np.zeros(model.n_dofs)
-        v[ROTATION] = omega
+        v[self.rotation_dofs] = omegas
         a = np.zeros(model.n_dofs)
         f = model.gravity
         mass, damping = model.mass, model.damping
         recorder = ResultRecorder(self, n_steps)
-        geom0 = self.contact.geometry(self.wheel_x(0.0))
-        state = self.contact.evaluate(geom0, q[geom0.dofs], v[geom0.dofs], nm.a1)
-        recorder.record(0, 0.0, q, v, a, state, force=True)
+        states = [
+            w.contact.evaluate(g, q[g.dofs], v[g.dofs], nm.a1)
+            for w, g in zip(self.wheels, self.geometries(0.0), strict=True)
+        ]
+        recorder.record(0, 0.0, q, v, a, states, force=True)
         report_every = max(1, n_steps // 200)
         contact_set: _ContactSet | None = None
         for step in range(1, n_steps + 1):
@@ -170,29 +256,19 @@ class Simulation:
             rhs = f + mass @ (nm.a0 * q + nm.a2 * v + nm.a3 * a)
             rhs += damping @ (nm.a1 * q + nm.a4 * v + nm.a5 * a)
             q_star = chol.solve(rhs)
-            geom = self.contact.geometry(self.wheel_x(t))
-            if contact_set is None or not np.array_equal(contact_set.dofs, geom.dofs):
+            geoms = self.geometries(t)
+            key = geoms[0].dofs if len(geoms) == 1 else np.concatenate([g.dofs for g in geoms])
+            if contact_set is None or not np.array_equal(contact_set.key, key):
                 contact_set = _ContactSet.start(
-                    geom.dofs, chol, self._scale(geom.dofs), contact_set
+                    key, [g.dofs for g in geoms], chol, self._scale, contact_set
                 )
-            state = self._newton(
-                geom,
-                contact_set.flexibility,
-                nm,
-                q_star,
-                q,
-                v,
-                a,
-                contact_set.guess(),
-                contact_set.scale,
-            )
-            contact_set.advance(state.forces)
-            columns = contact_set.columns
-            q_new = q_star + columns @ state.forces
+            states, forces = self._newton(geoms, contact_set, nm, q_star, q, v, a)
+            contact_set.advance(forces)
+            q_new = q_star + contact_set.columns @ forces
             v_new = nm.velocity(q_new, q, v, a)
             a_new = nm.acceleration(q_new, q, v, a)
             q, v, a = q_new, v_new, a_new
-            recorder.record(step, t, q, v, a, state)
+            recorder.record(step, t, q, v, a, states)
             if progress is not None and step % report_every == 0:
                 progress(step / n_steps)
         if progress is not None:
@@ -201,33 +277,36 @@ class Simulation:
 
     def _newton(
         self,
-        geom: StepGeometry,
-        flexibility: FloatArray,
+        geoms: Sequence[StepGeometry],
+        cset: _ContactSet,
         nm: NewmarkCoefficients,
         q_star: FloatArray,
         q: FloatArray,
         v: FloatArray,
         a: FloatArray,
-        forces_guess: FloatArray,
-        scale: FloatArray,
-    ) -> ContactState:
+    ) -> tuple[list[ContactState], FloatArray]:
         """Solve q_S = q*_S + G·F_S(q_S) by Newton–Raphson (eq. (17) condensed on S).
 
-        Starts from the contact forces extrapolated from the last two steps; converged when
-        the residual, in metres (rotations times R_W or the rail element length), is below the
-        tolerance.
+        S is the union of the wheels' contact sets; F_S and its tangent sum every wheel's
+        contact. Starts from the contact forces extrapolated from the last two steps; converged
+        when the residual, in metres (rotations times R_W or the rail element length), is below
+        the tolerance. Returns each wheel's contact state and the forces on S.
         """
-        dofs = geom.dofs
+        dofs, flexibility, scale = cset.dofs, cset.flexibility, cset.scale
         q_old, v_old, a_old = q[dofs], v[dofs], a[dofs]
-        q_s = q_star[dofs] + flexibility @ forces_guess
+        q_s = q_star[dofs] + flexibility @ cset.guess()
         tol = self.case.solver.tolerance
         for _ in range(self.case.solver.max_iterations):
             qdot_s = nm.velocity(q_s, q_old, v_old, a_old)
-            state = self.contact.evaluate(geom, q_s, qdot_s, nm.a1)
-            residual = q_s - q_star[dofs] - flexibility @ state.forces
+            states = [
+                w.contact.evaluate(geom, q_s[idx], qdot_s[idx], nm.a1)
+                for w, geom, idx in zip(self.wheels, geoms, cset.index, strict=True)
+            ]
+            forces = cset.gather_forces(states)
+            residual = q_s - q_star[dofs] - flexibility @ forces
             if np.max(np.abs(residual) * scale) < tol:
-                return state
-            tangent = np.eye(len(dofs)) - flexibility @ state.jacobian
+                return states, forces
+            tangent = np.eye(len(dofs)) - flexibility @ cset.gather_jacobian(states)
             q_s = q_s - np.linalg.solve(tangent, residual)
         raise ConvergenceError(
             f"Newton–Raphson did not converge in {self.case.solver.max_iterations} iterations "
@@ -235,11 +314,25 @@ class Simulation:
         )
 
 
+def contact_union(sets: Sequence[IntArray]) -> tuple[IntArray, tuple[IntArray, ...]]:
+    """The union of the wheels' DOF sets, unique and in order of first appearance, and for
+    each set the positions of its DOFs in the union (rail DOFs two wheels share appear once)."""
+    position: dict[int, int] = {}
+    for dofs in sets:
+        for d in dofs:
+            position.setdefault(int(d), len(position))
+    union = np.fromiter(position, dtype=np.int64, count=len(position))
+    index = tuple(np.array([position[int(d)] for d in dofs], dtype=np.int64) for dofs in sets)
+    return union, index
+
+
 @dataclass
 class _ContactSet:
-    """The DOF set S of the current rail elements: A₀⁻¹ columns, G, recent contact forces."""
+    """The DOF set S (union over the wheels): A₀⁻¹ columns, G, recent contact forces."""
 
-    dofs: NDArray[np.int64]
+    key: IntArray  # the wheels' DOF sets one after the other: S changes when this does
+    dofs: IntArray  # S, each DOF once
+    index: tuple[IntArray, ...]  # per wheel: positions of its DOFs in S
     columns: FloatArray  # A₀⁻¹[:, S]
     flexibility: FloatArray  # G = A₀⁻¹[S, S]
     scale: FloatArray
@@ -249,12 +342,14 @@ class _ContactSet:
     @classmethod
     def start(
         cls,
-        dofs: NDArray[np.int64],
+        key: IntArray,
+        sets: Sequence[IntArray],
         chol: BandedCholesky,
-        scale: FloatArray,
+        scale: Callable[[IntArray], FloatArray],
         before: _ContactSet | None,
     ) -> _ContactSet:
         """A new set; the forces of the set ``before`` carry over on the DOFs both share."""
+        dofs, index = contact_union(sets)
         columns = chol.inverse_columns(dofs)
         forces = np.zeros(len(dofs))
         if before is not None:
@@ -264,8 +359,32 @@ class _ContactSet:
                 if j is not None:
                     forces[i] = before.forces[j]
         return cls(
-            dofs=dofs, columns=columns, flexibility=columns[dofs], scale=scale, forces=forces
+            key=key,
+            dofs=dofs,
+            index=index,
+            columns=columns,
+            flexibility=columns[dofs],
+            scale=scale(dofs),
+            forces=forces,
         )
+
+    def gather_forces(self, states: Sequence[ContactState]) -> FloatArray:
+        """Σ over the wheels of their contact forces, scattered into S."""
+        if len(states) == 1:
+            return states[0].forces
+        out = np.zeros(len(self.dofs))
+        for state, idx in zip(states, self.index, strict=True):
+            out[idx] += state.forces
+        return out
+
+    def gather_jacobian(self, states: Sequence[ContactState]) -> FloatArray:
+        """Σ over the wheels of their contact tangents, scattered into S × S."""
+        if len(states) == 1:
+            return states[0].jacobian
+        out = np.zeros((len(self.dofs), len(self.dofs)))
+        for state, idx in zip(states, self.index, strict=True):
+            out[np.ix_(idx, idx)] += state.jacobian
+        return out
 
     def guess(self) -> FloatArray:
         """Contact forces extrapolated linearly from the last two steps."""
