@@ -52,6 +52,52 @@ def vehicle_matrices(vehicle: VehicleParams) -> tuple[FloatArray, FloatArray, Fl
     )
 
 
+def share_bogie_frames(
+    case: Case, mass: sp.csr_matrix, damping: sp.csr_matrix, stiffness: sp.csr_matrix
+) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+    """Turn the bogie masses of paired wheels into rigid frames with bounce and pitch.
+
+    The frame's coordinates are its displacements u_a, u_b above the two axles (the wheels'
+    bogie DOFs), so its mass matrix is (m/4)·[[1, 1], [1, 1]] + (I/(4a²))·[[1, −1], [−1, 1]]
+    (bounce of the centre (u_a + u_b)/2, pitch (u_a − u_b)/(2a)); with I = m·a² (its mass at the
+    axles) this is the two point masses again. Each wheel's secondary spring and damper then
+    join its car-body share to the frame's centre instead of the point above its axle.
+    """
+    m, c, k = mass.tolil(), damping.tolil(), stiffness.tolil()
+    wheels = case.wheels
+    for bogie in case.bogies:
+        ia, ib = bogie.wheels
+        da, db = wheel_dofs(ia), wheel_dofs(ib)
+        ba, bb = int(da[BOGIE]), int(db[BOGIE])
+        frame = wheels[ia].vehicle.m_bg3 + wheels[ib].vehicle.m_bg3
+        half_base = abs(wheels[ia].offset - wheels[ib].offset) / 2
+        inertia = bogie.pitch_inertia or frame * half_base**2
+        bounce = frame / 4 * np.array([[1.0, 1.0], [1.0, 1.0]])
+        pitch = inertia / (4 * half_base**2) * np.array([[1.0, -1.0], [-1.0, 1.0]])
+        block = np.ix_([ba, bb], [ba, bb])
+        m[block] = (
+            np.asarray(m[block].toarray())
+            - np.diag([wheels[ia].vehicle.m_bg3, wheels[ib].vehicle.m_bg3])
+            + bounce
+            + pitch
+        )
+        for dofs, spec in ((da, wheels[ia]), (db, wheels[ib])):
+            car, own = int(dofs[CAR_BODY]), int(dofs[BOGIE])
+            for matrix, value in (
+                (k, spec.vehicle.k_bg34),
+                (c, spec.vehicle.link_dampers()[0]),
+            ):
+                old = np.zeros(matrix.shape[0])
+                old[car], old[own] = 1.0, -1.0
+                new = np.zeros(matrix.shape[0])
+                new[car], new[ba], new[bb] = 1.0, -0.5, -0.5
+                rows = sorted({car, ba, bb})  # own is ba or bb
+                sub = np.ix_(rows, rows)
+                change = value * (np.outer(new, new) - np.outer(old, old))[sub]
+                matrix[sub] = np.asarray(matrix[sub].toarray()) + change
+    return m.tocsr(), c.tocsr(), k.tocsr()
+
+
 def wheel_dofs(wheel: int) -> NDArray[np.int64]:
     """Global DOFs (car body, bogie, wheelset, contact mass, rotation) of wheel ``wheel``."""
     return VEHICLE_DOFS * wheel + np.arange(VEHICLE_DOFS, dtype=np.int64)
@@ -123,6 +169,9 @@ class SystemModel:
             dofs = wheel_dofs(i)
             gravity[dofs[:4]] = np.array(spec.vehicle.masses) * GRAVITY
             gravity[dofs[ROTATION]] = spec.vehicle.drive_torque
+        mass, damping, stiffness = full(0, m_t), full(1, c_t), full(2, k_t)
+        if case.bogies:
+            mass, damping, stiffness = share_bogie_frames(case, mass, damping, stiffness)
         c_h_wheels = tuple(wheel_hertz_constant(case, spec.wheel) for spec in case.wheels)
         pad_factor = support_factors(case.track)[0]
         return cls(
@@ -130,9 +179,9 @@ class SystemModel:
             layout=layout,
             pad_stiffness=case.track.k_pad * pad_factor,
             pad_damping=case.track.c_pad * pad_factor,
-            mass=full(0, m_t),
-            damping=full(1, c_t),
-            stiffness=full(2, k_t),
+            mass=mass,
+            damping=damping,
+            stiffness=stiffness,
             gravity=gravity,
             c_h=c_h_wheels[0],
             c_h_wheels=c_h_wheels,

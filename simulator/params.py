@@ -429,6 +429,26 @@ class AxleParams(_Model):
     )
 
 
+class BogieFrame(_Model):
+    """Two wheels of the case that share one bogie frame (its side over this rail).
+
+    The frame is a rigid bar with bounce and pitch over the two axles: its mass is the sum of the
+    two wheels' m_bg3, the primary springs act at the axles and the secondary suspension (each
+    wheel's k_bg34 and its damper) at the frame's centre.
+    """
+
+    wheels: tuple[int, int] = _q(
+        (0, 1), "-", "the two wheels (0: the leading wheel, i: axles[i − 1])"
+    )
+    pitch_inertia: float | None = _q(
+        None,
+        "kg·m²",
+        "pitch inertia of the frame side about its centre; None: its mass at the axles "
+        "(m_bg3·a² each, a = half the wheelbase)",
+        gt=0,
+    )
+
+
 @dataclass(frozen=True)
 class WheelSpec:
     """One wheel of a case, leading (offset 0) or further behind: position, wheel, vehicle."""
@@ -455,6 +475,27 @@ class Case(_Model):
         default=(),
         description="further wheels behind the leading one (wheel, vehicle) on the same rail",
     )
+    bogies: tuple[BogieFrame, ...] = Field(
+        default=(), description="pairs of wheels that share a bogie frame (bounce and pitch)"
+    )
+
+    @model_validator(mode="after")
+    def _bogies_join_existing_wheels(self) -> Case:
+        used: set[int] = set()
+        for i, bogie in enumerate(self.bogies):
+            a, b = bogie.wheels
+            if a == b:
+                raise ValueError(f"bogies[{i}].wheels: a bogie joins two different wheels")
+            for w in (a, b):
+                if not 0 <= w < self.n_wheels:
+                    raise ValueError(
+                        f"bogies[{i}].wheels: wheel {w} does not exist (the case has "
+                        f"{self.n_wheels} wheels, 0 … {self.n_wheels - 1})"
+                    )
+                if w in used:
+                    raise ValueError(f"bogies[{i}].wheels: wheel {w} is already in a bogie")
+                used.add(w)
+        return self
 
     @property
     def wheels(self) -> tuple[WheelSpec, ...]:
