@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from simulator.gaps import GapLinks
 from simulator.hertz import hertz_constant
 from simulator.params import GRAVITY, Case, VehicleParams, WheelParams
 from simulator.track import (
@@ -96,6 +97,7 @@ class SystemModel:
     pad_stiffness: FloatArray  # per sleeper [N/m]
     pad_damping: FloatArray  # per sleeper [N·s/m]
     c_h_wheels: tuple[float, ...] = ()  # C_H of every wheel, leading first
+    gaps: GapLinks | None = None  # the unilateral (gapped) support links, if any
 
     @property
     def n_wheels(self) -> int:
@@ -136,12 +138,20 @@ class SystemModel:
             gravity=gravity,
             c_h=c_h_wheels[0],
             c_h_wheels=c_h_wheels,
+            gaps=GapLinks.build(case.track, layout),
         )
 
     def pad_forces(self, q: FloatArray, v: FloatArray) -> FloatArray:
         """Force in every rail pad, compression positive [N] (rows: time if q is 2-D)."""
         rail_w = self.layout.rail[self.layout.sleeper_node, 0]
         sl = self.layout.sleeper
-        return self.pad_stiffness * (q[..., rail_w] - q[..., sl]) + self.pad_damping * (
+        pads = self.pad_stiffness * (q[..., rail_w] - q[..., sl]) + self.pad_damping * (
             v[..., rail_w] - v[..., sl]
         )
+        gaps = self.gaps
+        if gaps is not None and gaps.rail_sleeper.any():
+            # a gapped pad carries its nonlinear force
+            pads[..., gaps.sleepers[gaps.rail_sleeper] - 1] = gaps.link_forces(q, v)[
+                ..., gaps.rail_sleeper
+            ]
+        return pads

@@ -130,6 +130,33 @@ class DippedWeld(_Model):
     length: float = _q(0.4, "m", "length L of the dip", gt=0)
 
 
+class SupportGap(_Model):
+    """A unilateral gap in a sleeper's support: a hanging (voided) sleeper or a loose rail.
+
+    The link (the pad for ``rail_sleeper``, the sleeper–ballast spring and damper k_s34, c_s34
+    for ``sleeper_ballast``) transmits only compression, and only once its compression exceeds
+    ``gap``: f = k·max(0, Δ − gap) + c·Δ̇ while closed, clipped at zero (docs/model.md).
+    """
+
+    sleeper: int = _q(..., "-", "sleeper number (1 = first)", ge=1)
+    where: Literal["rail_sleeper", "sleeper_ballast"] = Field(
+        ...,
+        description="the link with the gap: 'rail_sleeper' (the pad) or 'sleeper_ballast' "
+        "(a hanging sleeper)",
+    )
+    gap: float = _q(..., "m", "clearance the link must close before it carries load", ge=0)
+
+
+class RailBending(_Model):
+    """Initial (permanent) bending of the rail between sleepers: a sag in every bay.
+
+    The rail top is depressed by (d/2)·(1 − cos(2π·s/l_sl)), s the distance from the last
+    sleeper: zero and flat over every sleeper, d at mid-bay (docs/model.md).
+    """
+
+    depth: float = _q(0.1e-3, "m", "sag d of the rail at mid-bay", gt=0)
+
+
 class Roughness(_Model):
     """Random vertical rail irregularity from a one-sided spectral density, seeded.
 
@@ -225,8 +252,15 @@ class TrackParams(_Model):
     roughness: Roughness | None = Field(
         default=None, description="random vertical rail irregularity; None: a smooth rail"
     )
+    gaps: tuple[SupportGap, ...] = Field(
+        default=(),
+        description="unilateral gaps rail–sleeper or sleeper–ballast (hanging sleepers)",
+    )
+    rail_bending: RailBending | None = Field(
+        default=None, description="initial bending of the rail between sleepers; None: straight"
+    )
     rail_profile_step: float = _q(
-        1e-3, "m", "spacing of the tabulated rail surface (welds, roughness)", gt=0
+        1e-3, "m", "spacing of the tabulated rail surface (welds, roughness, bending)", gt=0
     )
 
     @model_validator(mode="after")
@@ -237,6 +271,19 @@ class TrackParams(_Model):
                     f"support change at sleeper {change.sleeper}: the track has only "
                     f"{self.n_sleepers} sleepers"
                 )
+        seen: set[int] = set()
+        for i, gap in enumerate(self.gaps):
+            if gap.sleeper > self.n_sleepers:
+                raise ValueError(
+                    f"gaps[{i}] at sleeper {gap.sleeper}: the track has only "
+                    f"{self.n_sleepers} sleepers"
+                )
+            if gap.sleeper in seen:
+                raise ValueError(
+                    f"gaps[{i}]: sleeper {gap.sleeper} has a gap already; one gap per sleeper "
+                    "(with both links open the sleeper would hang on nothing)"
+                )
+            seen.add(gap.sleeper)
         return self
 
     @property

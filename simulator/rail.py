@@ -1,4 +1,5 @@
-"""The rail surface along the track: dipped welds and random irregularity (down positive).
+"""The rail surface along the track: dipped welds, random irregularity and the initial bending
+of the rail between sleepers (down positive).
 
 The contact reads the surface from a table at ``TrackParams.rail_profile_step`` spacing (1 mm),
 from the first to the last sleeper. A depression r(x) > 0 lowers the rail top: the penetration
@@ -10,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.params import DippedWeld, Roughness, TrackParams
+from simulator.params import DippedWeld, RailBending, Roughness, TrackParams
 
 FloatArray = NDArray[np.float64]
 
@@ -24,6 +25,16 @@ def dipped_weld(x: FloatArray, weld: DippedWeld) -> FloatArray:
     s = x - weld.position
     inside = np.abs(s) <= weld.length / 2
     return np.where(inside, 0.5 * weld.depth * (1 + np.cos(2 * np.pi * s / weld.length)), 0.0)
+
+
+def rail_bending(x: FloatArray, bending: RailBending, l_sl: float) -> FloatArray:
+    """Initial sag of the rail between sleepers: (d/2)·(1 − cos(2π·x/l_sl)) [m].
+
+    x from sleeper 1; zero with zero slope over every sleeper, d at mid-bay: the shape of a rail
+    bent permanently (or rolled with a sag) between its supports, periodic at the sleeper
+    spacing, so that a wheel meets it at the sleeper-passing frequency V/l_sl.
+    """
+    return 0.5 * bending.depth * (1 - np.cos(2 * np.pi * x / l_sl))
 
 
 def roughness_spectrum(omega: FloatArray, roughness: Roughness) -> FloatArray:
@@ -66,4 +77,6 @@ def rail_surface(track: TrackParams) -> tuple[FloatArray, float]:
         table += dipped_weld(x, weld)
     if track.roughness is not None:
         table += random_irregularity(n, track.rail_profile_step, track.roughness)
+    if track.rail_bending is not None:
+        table += rail_bending(x, track.rail_bending, track.l_sl)
     return table, track.rail_profile_step

@@ -67,6 +67,16 @@ CHANNELS: dict[str, tuple[str, str]] = {
         "m/s²",
         "acceleration of car body, bogie, wheelset, contact mass of every wheel (n, wheels, 4)",
     ),
+    "gap_sleeper": ("-", "sleeper number of every gapped support link (track.gaps order)"),
+    "gap_force": (
+        "N",
+        "force in every gapped support link, compression + (never negative; columns: track.gaps)",
+    ),
+    "gap_opening": (
+        "m",
+        "how far every gapped support link is open, max(0, gap − compression) (columns: "
+        "track.gaps)",
+    ),
 }
 WHEEL_SCALARS = ("normal_force", "friction_force", "slip_speed", "omega", "omega_dot", "radius")
 WHEEL_VECTORS = ("displacement", "velocity", "acceleration")
@@ -78,9 +88,23 @@ def case_hash(case_json: str) -> str:
 
 
 def canonical_case_json(case: Case) -> str:
-    """The case's JSON; without ``axles`` when there are none, so that a one-wheel case keeps
-    the identity (and hash) it had before several wheels were possible."""
-    return case.model_dump_json(exclude={"axles"} if not case.axles else None)
+    """The case's JSON; without ``axles`` when there are none, and without ``track.gaps`` and
+    ``track.rail_bending`` when they are off, so that such a case keeps the identity (and hash)
+    it had before those options existed."""
+    exclude: dict[str, Any] = {}
+    if not case.axles:
+        exclude["axles"] = True
+    track_new = {
+        name
+        for name, off in (
+            ("gaps", not case.track.gaps),
+            ("rail_bending", not case.track.rail_bending),
+        )
+        if off
+    }
+    if track_new:
+        exclude["track"] = track_new
+    return case.model_dump_json(exclude=exclude or None)
 
 
 def code_version() -> str:
@@ -274,6 +298,13 @@ class ResultRecorder:
         self.wheel_arrays.update(
             {f"{name}_wheels": np.zeros((n_rec, n_w, 4)) for name in WHEEL_VECTORS}
         )
+        gaps = sim.model.gaps
+        n_g = 0 if gaps is None else len(gaps)
+        self.gap_arrays = (
+            {}
+            if gaps is None
+            else {"gap_force": np.zeros((n_rec, n_g)), "gap_opening": np.zeros((n_rec, n_g))}
+        )
         self.pressure_time = np.zeros(n_pr)
         self.pressure = np.zeros((n_pr, n_el), dtype=np.float32)
         self.pressure_at_peak = np.zeros(n_el)
@@ -346,6 +377,10 @@ class ResultRecorder:
             self.vectors["acceleration"][i] = a[:4]
             self.vectors["pad_force"][i] = pads
             self._record_wheels(i, q, v, a, states)
+            gaps = sim.model.gaps
+            if gaps is not None:
+                self.gap_arrays["gap_force"][i] = gaps.link_forces(q, v)
+                self.gap_arrays["gap_opening"][i] = gaps.openings(q)
             self.n_rec += 1
         if force or step % self.pressure_every == 0:
             self.pressure_time[self.n_pr] = t
@@ -385,6 +420,9 @@ class ResultRecorder:
         arrays["pressure_at_peak"] = self.pressure_at_peak
         arrays["wheel_offset"] = np.array([w.spec.offset for w in sim.wheels])
         arrays.update({k: v[:n] for k, v in self.wheel_arrays.items()})
+        if sim.model.gaps is not None:
+            arrays["gap_sleeper"] = sim.model.gaps.sleepers.copy()
+            arrays.update({k: v[:n] for k, v in self.gap_arrays.items()})
         peaks = dict(self.peaks)
         peaks["acceleration"] = [float(x) for x in self._acc_peak]
         peaks["normal_force_wheels"] = list(self.peaks["normal_force_wheels"])

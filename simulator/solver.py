@@ -196,6 +196,14 @@ class Simulation:
                 rows.append(np.repeat(s_idx, len(s_idx)))
                 cols.append(np.tile(s_idx, len(s_idx)))
                 vals.append(-state.jacobian[np.ix_(s_loc, s_loc)].ravel())
+            gaps = model.gaps
+            if gaps is not None:
+                g_forces, g_jac = gaps.evaluate(q[gaps.dofs], np.zeros(len(gaps.dofs)), 0.0)
+                residual[gaps.dofs] -= g_forces
+                g_idx = np.array([position[int(d)] for d in gaps.dofs], dtype=np.int64)
+                rows.append(np.repeat(g_idx, len(g_idx)))
+                cols.append(np.tile(g_idx, len(g_idx)))
+                vals.append(-g_jac.ravel())
             jac = sp.coo_matrix(
                 (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                 shape=k_red.shape,
@@ -263,7 +271,12 @@ class Simulation:
             key = geoms[0].dofs if len(geoms) == 1 else np.concatenate([g.dofs for g in geoms])
             if contact_set is None or not np.array_equal(contact_set.key, key):
                 contact_set = _ContactSet.start(
-                    key, [g.dofs for g in geoms], chol, self._scale, contact_set
+                    key,
+                    [g.dofs for g in geoms],
+                    chol,
+                    self._scale,
+                    contact_set,
+                    None if model.gaps is None else model.gaps.dofs,
                 )
             states, forces = self._newton(geoms, contact_set, nm, q_star, q, v, a)
             contact_set.advance(forces)
@@ -290,10 +303,11 @@ class Simulation:
     ) -> tuple[list[ContactState], FloatArray]:
         """Solve q_S = q*_S + G·F_S(q_S) by Newton–Raphson (eq. (17) condensed on S).
 
-        S is the union of the wheels' contact sets; F_S and its tangent sum every wheel's
-        contact. Starts from the contact forces extrapolated from the last two steps; converged
-        when the residual, in metres (rotations times R_W or the rail element length), is below
-        the tolerance. Returns each wheel's contact state and the forces on S.
+        S is the union of the wheels' contact sets and the gapped support links' DOFs; F_S and
+        its tangent sum every wheel's contact and every gapped link. Starts from the forces
+        extrapolated from the last two steps; converged when the residual, in metres (rotations
+        times R_W or the rail element length), is below the tolerance. Returns each wheel's
+        contact state and the forces on S.
         """
         dofs, flexibility, scale = cset.dofs, cset.flexibility, cset.scale
         q_old, v_old, a_old = q[dofs], v[dofs], a[dofs]
@@ -306,10 +320,17 @@ class Simulation:
                 for w, geom, idx in zip(self.wheels, geoms, cset.index, strict=True)
             ]
             forces = cset.gather_forces(states)
+            gaps, gi = self.model.gaps, cset.gap_index
+            if gaps is not None and gi is not None:
+                g_forces, g_jac = gaps.evaluate(q_s[gi], qdot_s[gi], nm.a1)
+                forces[gi] += g_forces
             residual = q_s - q_star[dofs] - flexibility @ forces
             if np.max(np.abs(residual) * scale) < tol:
                 return states, forces
-            tangent = np.eye(len(dofs)) - flexibility @ cset.gather_jacobian(states)
+            jacobian = cset.gather_jacobian(states)
+            if gaps is not None and gi is not None:
+                jacobian[np.ix_(gi, gi)] += g_jac
+            tangent = np.eye(len(dofs)) - flexibility @ jacobian
             q_s = q_s - np.linalg.solve(tangent, residual)
         raise ConvergenceError(
             f"Newton–Raphson did not converge in {self.case.solver.max_iterations} iterations "
@@ -341,6 +362,7 @@ class _ContactSet:
     scale: FloatArray
     forces: FloatArray  # contact forces on S at the last step
     previous: FloatArray | None = None  # and at the step before
+    gap_index: IntArray | None = None  # positions of the gapped links' DOFs in S
 
     @classmethod
     def start(
@@ -350,9 +372,18 @@ class _ContactSet:
         chol: BandedCholesky,
         scale: Callable[[IntArray], FloatArray],
         before: _ContactSet | None,
+        gap_dofs: IntArray | None = None,
     ) -> _ContactSet:
-        """A new set; the forces of the set ``before`` carry over on the DOFs both share."""
-        dofs, index = contact_union(sets)
+        """A new set; the forces of the set ``before`` carry over on the DOFs both share.
+
+        ``gap_dofs``: the gapped support links' DOFs, in S at every step (after the wheels').
+        """
+        gap_index = None
+        if gap_dofs is None:
+            dofs, index = contact_union(sets)
+        else:
+            dofs, every = contact_union([*sets, gap_dofs])
+            index, gap_index = every[:-1], every[-1]
         columns = chol.inverse_columns(dofs)
         forces = np.zeros(len(dofs))
         if before is not None:
@@ -369,11 +400,12 @@ class _ContactSet:
             flexibility=columns[dofs],
             scale=scale(dofs),
             forces=forces,
+            gap_index=gap_index,
         )
 
     def gather_forces(self, states: Sequence[ContactState]) -> FloatArray:
-        """Σ over the wheels of their contact forces, scattered into S."""
-        if len(states) == 1:
+        """Σ over the wheels of their contact forces, scattered into S (a new array)."""
+        if len(states) == 1 and self.gap_index is None:
             return states[0].forces
         out = np.zeros(len(self.dofs))
         for state, idx in zip(states, self.index, strict=True):
@@ -381,8 +413,8 @@ class _ContactSet:
         return out
 
     def gather_jacobian(self, states: Sequence[ContactState]) -> FloatArray:
-        """Σ over the wheels of their contact tangents, scattered into S × S."""
-        if len(states) == 1:
+        """Σ over the wheels of their contact tangents, scattered into S × S (a new array)."""
+        if len(states) == 1 and self.gap_index is None:
             return states[0].jacobian
         out = np.zeros((len(self.dofs), len(self.dofs)))
         for state, idx in zip(states, self.index, strict=True):
@@ -401,7 +433,8 @@ class _ContactSet:
 
 def _rough(case: Case) -> bool:
     """Whether the rail surface is anything but smooth."""
-    return bool(case.track.dipped_welds) or case.track.roughness is not None
+    track = case.track
+    return bool(track.dipped_welds) or track.roughness is not None or track.rail_bending is not None
 
 
 def simulate(case: Case, progress: Callable[[float], None] | None = None) -> Result:

@@ -269,6 +269,16 @@ def support_factors(track: TrackParams) -> tuple[FloatArray, FloatArray]:
     return pad, ballast
 
 
+def gap_factors(track: TrackParams) -> tuple[FloatArray, FloatArray]:
+    """Per sleeper 0 where the pad or the sleeper–ballast link is a gapped (nonlinear) link,
+    1 elsewhere: the factors of the links that stay in the linear K and C."""
+    pad = np.ones(track.n_sleepers)
+    ballast = np.ones(track.n_sleepers)
+    for gap in track.gaps:
+        (pad if gap.where == "rail_sleeper" else ballast)[gap.sleeper - 1] = 0.0
+    return pad, ballast
+
+
 def assemble_track(
     track: TrackParams, layout: TrackLayout, n: int
 ) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
@@ -282,6 +292,10 @@ def assemble_track(
         m.block(dofs, me)
     rail_w = layout.rail[layout.sleeper_node, 0]
     pad, ballast = support_factors(track)
+    if track.gaps:
+        # gapped links are nonlinear forces (simulator.gaps), not part of the linear K and C
+        pad_linear, ballast_linear = gap_factors(track)
+        pad, ballast = pad * pad_linear, ballast * ballast_linear
     k.link(rail_w, layout.sleeper, track.k_pad * pad)
     c.link(rail_w, layout.sleeper, track.c_pad * pad)
     chain: list[tuple[IntArray, IntArray, float | FloatArray, float | FloatArray]] = [
