@@ -4,6 +4,13 @@ The paper case: 40 km/h, 1.7 s, Δt = 5·10⁻⁶ s (340 000 steps), 60 sleepers
 model (Simulator I). ``--duration`` shortens the run for a quick figure.
 
     python benchmarks/bench_simulator.py [--duration 1.7] [--sleepers 60]
+
+``--effects`` instead runs one impact window of the paper case (``paper_case(impact_time=0.04,
+duration=0.065)``) once per track effect of Simulator III and prints, for each, the peak F_N, the
+peak pad force, the wall time and the steps per second (docs/validation.md, "How each effect
+moves the paper case"):
+
+    python benchmarks/bench_simulator.py --effects [--dt 5e-6]
 """
 
 from __future__ import annotations
@@ -12,8 +19,64 @@ import argparse
 import resource
 import time
 
-from simulator.params import paper_case
+from simulator.params import (
+    Case,
+    DippedWeld,
+    RailBending,
+    Roughness,
+    SupportChange,
+    SupportGap,
+    paper_case,
+)
 from simulator.solver import Simulation
+
+HANGING = 45  # the sleeper after the impact bay 44–45
+
+
+def effect_cases(dt: float) -> dict[str, Case]:
+    """The paper's impact window with each track effect on its own."""
+    base = paper_case(impact_time=0.04, duration=0.065, dt=dt)
+    impact_x = base.track.sleeper_position(44) + 0.5 * base.track.l_sl
+
+    def track(**update: object) -> Case:
+        return base.model_copy(update={"track": base.track.model_copy(update=update)})
+
+    return {
+        "none (default track)": base,
+        "Timoshenko rail": track(rail_beam="timoshenko"),
+        "rail 40 K above neutral": track(rail_temperature_rise=40.0),
+        f"hanging sleeper {HANGING}, 0.5 mm gap under it": track(
+            gaps=(SupportGap(sleeper=HANGING, where="sleeper_ballast", gap=0.5e-3),)
+        ),
+        f"loose rail over sleeper {HANGING}, 0.5 mm gap": track(
+            gaps=(SupportGap(sleeper=HANGING, where="rail_sleeper", gap=0.5e-3),)
+        ),
+        "initial bending, 0.1 mm sag per bay": track(rail_bending=RailBending(depth=0.1e-3)),
+        f"voided sleeper {HANGING} (ballast factor 0.01)": track(
+            support_changes=(SupportChange(sleeper=HANGING, ballast_factor=0.01),)
+        ),
+        "dipped weld 0.5 mm × 0.4 m at the impact (mid-bay 44–45)": track(
+            dipped_welds=(DippedWeld(position=impact_x),)
+        ),
+        "rough rail (German low spectrum, seed 0)": track(roughness=Roughness()),
+    }
+
+
+def effects(dt: float) -> None:
+    """Peak F_N, peak pad force and cost of each track effect in one impact window."""
+    print("effect | peak F_N kN | peak pad kN (sleeper) | wall s | steps/s")
+    for name, case in effect_cases(dt).items():
+        started = time.perf_counter()
+        sim = Simulation.build(case)
+        result = sim.run()
+        wall = time.perf_counter() - started
+        p = result.peaks
+        steps = result.metadata["steps"]
+        print(
+            f"{name} | {p['normal_force'] / 1e3:.1f} | {p['pad_force'] / 1e3:.1f} "
+            f"({p['pad_force_sleeper']}) | {wall:.1f} | {steps / wall:.0f}",
+            flush=True,
+        )
 
 
 def main() -> None:
@@ -21,11 +84,17 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=1.7, help="simulated time [s]")
     parser.add_argument("--sleepers", type=int, default=60)
     parser.add_argument("--dt", type=float, default=5e-6)
+    parser.add_argument(
+        "--effects", action="store_true", help="cost and effect of each track effect instead"
+    )
     args = parser.parse_args()
 
     # compile (or load from numba's cache) outside the timed run
     warm = Simulation.build(paper_case(impact_time=0.002, duration=0.001))
     warm.run()
+    if args.effects:
+        effects(args.dt)
+        return
 
     case = paper_case(
         duration=args.duration,
