@@ -243,11 +243,17 @@ class LineContact:
             element_force=self._element_force.copy(),
         )
 
-    def largest_gap(self, phi: float) -> float:
+    def largest_gap(self, phi: float, wheel_x: float | None = None) -> float:
         """Largest g over the contact line at wheel rotation φ: how far the wheel's lowest point
-        reaches below (+) or stays above (−) a round wheel's [m]."""
+        reaches below (+) or stays above (−) a round wheel's [m]. With ``wheel_x`` and a rail
+        surface that is not smooth, the largest g − r(x) over the line (the rail's depression r
+        there counts as the wheel's being higher)."""
         dev, _ = self.profile.deviation(self.alpha + phi)
-        return float(np.max(-(self.xi**2) / (2 * self.r_w) + dev * self.cos_alpha))
+        gap = -(self.xi**2) / (2 * self.r_w) + dev * self.cos_alpha
+        if wheel_x is not None and len(self.rail_table) > 1:
+            x = np.arange(len(self.rail_table)) * self.rail_step
+            gap = gap - np.interp(wheel_x + self.xi, x, self.rail_table)
+        return float(np.max(gap))
 
     def rail_point_load(self, x: float, load: float) -> tuple[IntArray, FloatArray]:
         """DOFs and consistent nodal forces of a vertical point load at track position x."""

@@ -149,7 +149,12 @@ class Simulation:
             w_centre = float(point_forces @ q[point_dofs]) / load
             # lowest point of the wheel over the contact line: below R_W over a flat, above on
             # a scale
-            z = w_centre + (load / w.c_h) ** (2.0 / 3.0) - w.contact.largest_gap(0.0)
+            # a scale, and where the rail surface is not smooth, below or above its depression
+            z = (
+                w_centre
+                + (load / w.c_h) ** (2.0 / 3.0)
+                - w.contact.largest_gap(0.0, self.wheel_x(0.0, i))
+            )
             d = vehicle_static_deflections(w.spec.vehicle)
             base = w.dofs
             q[base[3]] = z

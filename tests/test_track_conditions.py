@@ -117,3 +117,21 @@ def test_rough_rail_changes_the_contact_force_around_the_static_load() -> None:
     load = case.vehicle.wheel_load
     assert abs(fn.mean() - load) < 0.05 * load
     assert fn.std() > 5 * smooth.arrays["normal_force"].std()
+
+
+def test_static_start_on_a_rough_rail_finds_the_contact() -> None:
+    """The first guess of the static equilibrium lowers the wheel into the rail's depression
+    (0.33 mm at the paper case's start with the low spectrum, seed 0: more than the 0.1 mm
+    static approach, so a guess on the nominal rail top would miss the contact)."""
+    from simulator.params import paper_case
+    from simulator.solver import Simulation
+
+    base = paper_case(impact_time=0.04, duration=0.065)
+    case = base.model_copy(
+        update={"track": base.track.model_copy(update={"roughness": Roughness()})}
+    )
+    sim = Simulation.build(case)
+    q = sim.static_equilibrium()
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    state = sim.contact.evaluate(geom, q[geom.dofs], np.zeros(len(geom.dofs)), 0.0)
+    assert state.normal_force == pytest.approx(case.vehicle.wheel_load, rel=1e-9)
