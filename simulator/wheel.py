@@ -149,7 +149,8 @@ def scale_deviation(theta: FloatArray, scale: ScaleDefect, r_w: float) -> FloatA
     values *= scale.height / quadratic_profile_max(values)
     local = _wrap(np.asarray(theta) - scale.angle)
     dev, _ = quadratic_profile(local, nodes, values)
-    return dev
+    # a quadratic through non-negative nodes can dip a hair below zero between them (~1e-10 m)
+    return np.clip(dev, 0.0, None)
 
 
 def flat_deviation(theta: FloatArray, flat: FlatDefect, r_w: float) -> FloatArray:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from simulator.params import FlatDefect, ScaleDefect, WheelParams
@@ -55,6 +55,7 @@ def test_chord_sagitta_of_the_paper_scale_is_2_53_mm() -> None:
 
 
 @settings(max_examples=40, deadline=None)
+@example(height=0.1e-3, length=0.15, r_w=0.4375)  # once dipped 6e-10 m below zero between nodes
 @given(
     height=st.floats(0.1e-3, 3.0e-3),
     length=st.floats(0.03, 0.15),
