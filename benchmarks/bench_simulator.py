@@ -20,6 +20,8 @@ import resource
 import time
 
 from simulator.params import (
+    AxleParams,
+    BogieFrame,
     Case,
     DippedWeld,
     RailBending,
@@ -120,6 +122,29 @@ def main() -> None:
     print(f"steps per second: {steps / (done - built):.0f}")
     print(f"peak memory (max RSS): {rss_mib:.0f} MiB")
     print(f"peak contact force: {result.peaks['normal_force'] / 1e3:.1f} kN")
+    wagon(args.dt)
+
+
+def wagon(dt: float, duration: float = 0.2) -> None:
+    """A 4-axle freight wagon on 18-100 bogies (axles 1.85 m apart, bogie centres 8.65 m) on
+    one rail, the scale on its leading wheel: cost per step of the full model with 4 wheels."""
+    base = paper_case(impact_time=0.1, duration=duration, dt=dt, impact_bay=50)
+    offsets = (1.85, 8.65, 10.5)
+    case = base.model_copy(
+        update={
+            "axles": tuple(AxleParams(offset=x) for x in offsets),
+            "bogies": (BogieFrame(wheels=(0, 1)), BogieFrame(wheels=(2, 3))),
+        }
+    )
+    case = Case.model_validate(case.model_dump())
+    started = time.perf_counter()
+    result = Simulation.build(case).run()
+    wall = time.perf_counter() - started
+    steps = result.metadata["steps"]
+    print(
+        f"4-axle wagon (4 wheels, 2 bogie frames), {duration} s: {wall:.1f} s for {steps} steps, "
+        f"{steps / wall:.0f} steps/s, {1e6 * wall / steps:.0f} µs per step"
+    )
 
 
 if __name__ == "__main__":

@@ -132,3 +132,28 @@ def test_every_wheel_stays_on_the_track() -> None:
     base = paper_case(impact_time=0.04, duration=0.01)
     with pytest.raises(ValueError, match=r"the wheel of axles\[0\]\.offset runs from"):
         with_axles(base, AxleParams(offset=base.wheel_start - 2.0))
+
+
+def test_dipped_weld_strikes_both_wheels_of_a_bogie_at_the_same_place() -> None:
+    """One run, two wheels 1.85 m apart over a 0.5 mm × 0.4 m dip: each peaks at the dip."""
+    from simulator.params import DippedWeld, SolverParams, TrackParams
+    from simulator.solver import simulate
+
+    weld = DippedWeld(position=9.0, depth=0.5e-3, length=0.4)
+    speed = 100 / 3.6
+    case = Case(
+        speed=speed,
+        wheel_start=8.0,
+        track=TrackParams(n_sleepers=30, dipped_welds=(weld,)),
+        axles=(AxleParams(offset=1.85),),
+        solver=SolverParams(dt=1e-5, duration=(1.85 + 1.6) / speed),
+    )
+    result = simulate(case)
+    times = result.peaks["normal_force_time_wheels"]
+    places = [
+        case.wheel_start - offset + speed * t for offset, t in zip((0.0, 1.85), times, strict=True)
+    ]
+    for x, peak in zip(places, result.peaks["normal_force_wheels"], strict=True):
+        assert 8.8 < x < 9.6
+        assert peak > 1.05 * case.vehicle.wheel_load
+    assert abs(places[0] - places[1]) < 0.1
