@@ -51,3 +51,21 @@ def test_kept_modes_are_damped_and_below_the_cutoff(modal: ModalTrack) -> None:
     assert np.all(np.abs(lam.imag) <= 2 * np.pi * 3000.0)
     # far fewer modes than the 480 DOFs: the point of the reduction
     assert 50 < modal.n_modes < 200
+
+
+def test_modal_track_reproduces_the_full_models_impact() -> None:
+    """The paper's scale impact on the reduced track against the full model (24 sleepers)."""
+    from simulator.modal_solver import ModalSimulation
+    from simulator.params import paper_case
+    from simulator.solver import simulate
+
+    case = paper_case(impact_time=0.04, duration=0.06, impact_bay=12, n_sleepers=24, dt=1e-5)
+    full = simulate(case)
+    sim = ModalSimulation.build_modal(case, cutoff_hz=3000.0)
+    reduced = sim.run()
+    assert reduced.peaks["normal_force"] == pytest.approx(full.peaks["normal_force"], rel=0.005)
+    pads_full = full.arrays["pad_force"].max(axis=0)
+    pads_reduced = reduced.arrays["pad_force"].max(axis=0)
+    loaded = pads_full > 0.1 * pads_full.max()
+    np.testing.assert_allclose(pads_reduced[loaded], pads_full[loaded], rtol=0.01)
+    assert reduced.metadata["track_model"]["modes"] == sim.modal.n_modes
