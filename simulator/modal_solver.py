@@ -26,7 +26,7 @@ from simulator.newmark import NewmarkCoefficients
 from simulator.params import Case
 from simulator.reduced_track import ModalTrack
 from simulator.results import Result, ResultRecorder
-from simulator.solver import Simulation, _ContactSet, contact_union
+from simulator.solver import Simulation, _ContactSet, carried_forces, contact_union
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -150,13 +150,7 @@ class ModalSimulation(Simulation):
             np.real((phi_s * (weight * hold_new)) @ phi_s.T)
             + (self.modal.residual[np.ix_(dofs[trk] - n_v, dofs[trk] - n_v)])
         )
-        forces = np.zeros(len(dofs))
-        if before is not None:
-            where = {int(d): i for i, d in enumerate(before.dofs)}
-            for i, d in enumerate(dofs):
-                j = where.get(int(d))
-                if j is not None:
-                    forces[i] = before.forces[j]
+        forces = carried_forces(before, dofs)
         return _ContactSet(
             key=key,
             dofs=dofs,

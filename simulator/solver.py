@@ -355,6 +355,18 @@ def contact_union(sets: Sequence[IntArray]) -> tuple[IntArray, tuple[IntArray, .
     return union, index
 
 
+def carried_forces(before: _ContactSet | None, dofs: IntArray) -> FloatArray:
+    """The last forces of the set ``before`` on the DOFs it shares with ``dofs``, else zero."""
+    forces = np.zeros(len(dofs))
+    if before is not None:
+        where = {int(d): i for i, d in enumerate(before.dofs)}
+        for i, d in enumerate(dofs):
+            j = where.get(int(d))
+            if j is not None:
+                forces[i] = before.forces[j]
+    return forces
+
+
 @dataclass
 class _ContactSet:
     """The DOF set S (union over the wheels): A₀⁻¹ columns, G, recent contact forces."""
@@ -390,13 +402,7 @@ class _ContactSet:
             dofs, every = contact_union([*sets, gap_dofs])
             index, gap_index = every[:-1], every[-1]
         columns = chol.inverse_columns(dofs)
-        forces = np.zeros(len(dofs))
-        if before is not None:
-            where = {int(d): i for i, d in enumerate(before.dofs)}
-            for i, d in enumerate(dofs):
-                j = where.get(int(d))
-                if j is not None:
-                    forces[i] = before.forces[j]
+        forces = carried_forces(before, dofs)
         return cls(
             key=key,
             dofs=dofs,
