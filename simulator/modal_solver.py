@@ -69,12 +69,7 @@ class ModalSimulation(Simulation):
         phi = modal.shapes  # (n_track, n_modes)
         residual = modal.residual
 
-        q = self.static_equilibrium()
-        omegas = self.steady_rolling_speeds(q)
-        q = self.static_equilibrium(omegas)
-        v = np.zeros(model.n_dofs)
-        v[self.rotation_dofs] = omegas
-        a = np.zeros(model.n_dofs)
+        q, v, a = self.initial_state()
         # the static contact forces on the track, and the modes' steady answer to them
         states = [
             w.contact.evaluate(g, q[g.dofs], v[g.dofs], nm.a1)

@@ -242,6 +242,16 @@ class Simulation:
         """Ω of steady rolling of every wheel at rest state q [rad/s]."""
         return np.array([self.steady_rolling_speed(q, i) for i in range(len(self.wheels))])
 
+    def initial_state(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Displacements, velocities and accelerations at t = 0: at rest under gravity, every
+        wheel rolling steadily (the static state solved for that rolling)."""
+        q = self.static_equilibrium()
+        omegas = self.steady_rolling_speeds(q)
+        q = self.static_equilibrium(omegas)
+        v = np.zeros(self.model.n_dofs)
+        v[self.rotation_dofs] = omegas
+        return q, v, np.zeros(self.model.n_dofs)
+
     def run(self, progress: Callable[[float], None] | None = None) -> Result:
         """Integrate from static equilibrium over the case's duration."""
         case, model = self.case, self.model
@@ -251,12 +261,7 @@ class Simulation:
         a_eff = nm.effective_matrix(model.mass, model.damping, model.stiffness)
         chol = BandedCholesky(a_eff)
         n_steps = int(round(sol.duration / sol.dt))
-        q = self.static_equilibrium()
-        omegas = self.steady_rolling_speeds(q)
-        q = self.static_equilibrium(omegas)
-        v = np.zeros(model.n_dofs)
-        v[self.rotation_dofs] = omegas
-        a = np.zeros(model.n_dofs)
+        q, v, a = self.initial_state()
         f = model.gravity
         mass, damping = model.mass, model.damping
         recorder = ResultRecorder(self, n_steps)
