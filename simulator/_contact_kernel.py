@@ -17,7 +17,7 @@ GAUSS_W = np.array([5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0])
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def hermite(s: float, le: float, phi: float, out: np.ndarray) -> None:
     """Deflection shape functions of a beam element at s ∈ [0, 1] for (w1, θ1, w2, θ2).
 
@@ -34,7 +34,7 @@ def hermite(s: float, le: float, phi: float, out: np.ndarray) -> None:
     out[3] = le * (s3 - (1.0 - 0.5 * phi) * s2 - 0.5 * phi * s) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def profile_lookup(table: np.ndarray, pos: float) -> float:
     """Linear interpolation of a table over one revolution at table position ``pos``.
 
@@ -47,7 +47,7 @@ def profile_lookup(table: np.ndarray, pos: float) -> float:
     return table[k] + (pos - k) * (table[k + 1] - table[k])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def positive_parts(d0: float, dm: float, d1: float, edges: np.ndarray) -> int:
     """Sub-intervals of [0, 1] where the quadratic through (0, d0), (½, dm), (1, d1) is > 0.
 
@@ -84,7 +84,7 @@ def positive_parts(d0: float, dm: float, d1: float, edges: np.ndarray) -> int:
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def friction(slip: float, mu_x0: float, mu_x: float, gamma_v: float, k_s: float, reg: int):
     """m(v_s) = [μ_X + (μ_X0 − μ_X)·exp(γ_v·|v_s|)]·sgn_reg(k_s·v_s) and dm/dv_s.
 
@@ -104,7 +104,7 @@ def friction(slip: float, mu_x0: float, mu_x: float, gamma_v: float, k_s: float,
     return mu * sg, dmu * sg + mu * dsg
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def evaluate_contact_into(
     wheel_x: float,
     first_element: int,
@@ -118,7 +118,7 @@ def evaluate_contact_into(
     table: np.ndarray,
     slope_table: np.ndarray,
     curvature_table: np.ndarray,
-    block_max: np.ndarray,
+    block_bounds: np.ndarray,
     block: int,
     rail_table: np.ndarray,
     rail_step: float,
@@ -147,7 +147,7 @@ def evaluate_contact_into(
     S = [z1, φ, rail DOFs of the nodes from ``first_element`` on]. Fills ``q_out`` (|S|),
     ``jac`` (|S|×|S|, ∂q/∂q_S + c_v·∂q/∂q̇_S), ``element_force`` and ``totals`` =
     (F_N, F_T, Σ F·v_s, Σ F·R). Returns 1 when the contact touches an end of the line, else 0.
-    ``work`` (≥ n_points × 13) and ``col`` (≥ n_points) are scratch space, so that a caller
+    ``work`` (≥ n_points × 14) and ``col`` (≥ n_points) are scratch space, so that a caller
     that evaluates many times allocates nothing.
     """
     n_pts = xi.shape[0]
@@ -188,10 +188,12 @@ def evaluate_contact_into(
     base = (phi % TWO_PI) * (n_tab / TWO_PI)
     b_lo = int(math.floor((base + table_pos[0]) / block)) - 1
     b_hi = int(math.floor((base + table_pos[n_pts - 1]) / block)) + 1
-    n_blocks = block_max.shape[0]
+    n_blocks = block_bounds.shape[0]
     dev_max = 0.0
+    live = False  # whether the wheel's profile is anything but round under the line
     for b in range(b_lo, b_hi + 1):
-        dev_max = max(dev_max, block_max[b % n_blocks])
+        dev_max = max(dev_max, block_bounds[b % n_blocks, 0])
+        live = live or block_bounds[b % n_blocks, 1] != 0.0
     reach = z1 - w_low + dev_max
     if reach <= 0.0:
         return 0
@@ -214,6 +216,8 @@ def evaluate_contact_into(
     mu_pt = work[:, 7]  # signed friction coefficient m(v_s) at each point, and dm/dv_s
     dmu_pt = work[:, 8]
     herm = work[:, 9:13]
+    mu_done = work[:, 13]  # friction is evaluated only at the points of touching elements
+    rough = rail_table.shape[0] > 1
     for j in range(p_lo, p_hi + 1):
         x = wheel_x + xi[j]
         e = int(math.floor(x * inv_le))
@@ -227,18 +231,22 @@ def evaluate_contact_into(
         for k in range(4):
             w += herm[j, k] * q_s[c + k]
             wd += herm[j, k] * qdot_s[c + k]
-        pos = base + table_pos[j]
-        if pos < 0.0:
-            pos += n_tab
-        elif pos >= n_tab:
-            pos -= n_tab
-        r = 0.0
-        if rail_table.shape[0] > 1:
-            r = profile_lookup(rail_table, min(max(x / rail_step, 0.0), rail_table.shape[0] - 1.0))
-        w += r
-        dev = profile_lookup(table, pos)
-        slope = profile_lookup(slope_table, pos)
-        curv = profile_lookup(curvature_table, pos)
+        if rough:
+            w += profile_lookup(rail_table, min(max(x / rail_step, 0.0), rail_table.shape[0] - 1.0))
+        dev = 0.0
+        slope = 0.0
+        curv = 0.0
+        if live:
+            pos = base + table_pos[j]
+            if pos < 0.0:
+                pos += n_tab
+            elif pos >= n_tab:
+                pos -= n_tab
+            k0 = min(int(pos), n_tab - 1)
+            frac = pos - k0
+            dev = table[k0] + frac * (table[k0 + 1] - table[k0])
+            slope = slope_table[k0] + frac * (slope_table[k0 + 1] - slope_table[k0])
+            curv = curvature_table[k0] + frac * (curvature_table[k0 + 1] - curvature_table[k0])
         dev_pt[j] = dev
         g = -xi[j] * xi[j] / (2.0 * r_w) + dev * cos_alpha[j]
         dgphi[j] = slope * cos_alpha[j]
@@ -249,15 +257,11 @@ def evaluate_contact_into(
         delta[j] = z1 - w + g
         ddot[j] = z1_dot - wd - speed * dgxi + omega * dgphi[j]
         rho[j] = r_w - z1 + w
-        mu_pt[j], dmu_pt[j] = friction(speed - omega * rho[j], mu_x0, mu_x, gamma_v, k_s, reg)
+        mu_done[j] = 0.0
 
     edges = np.empty((3, 2))
-    nshape = np.empty(3)
-    fnod = np.empty(3)
-    kc = np.empty((3, 3))
-    cl = np.empty((3, 3))
-    dforce = np.empty((3, n_s))
     at_end = 0
+    inv_vmax = chi / v_max
     for e in range(e_lo, e_hi + 1):
         p0 = 2 * e
         d0 = delta[p0]
@@ -276,88 +280,325 @@ def evaluate_contact_into(
             continue
         if e == 0 or e == n_el - 1:
             at_end = 1
-        for a in range(3):
-            fnod[a] = 0.0
-            for b in range(3):
-                kc[a, b] = 0.0
-                cl[a, b] = 0.0
+        for pa in range(p0, p0 + 3):
+            if mu_done[pa] == 0.0:
+                mu_pt[pa], dmu_pt[pa] = friction(
+                    speed - omega * rho[pa], mu_x0, mu_x, gamma_v, k_s, reg
+                )
+                mu_done[pa] = 1.0
+        # the element's nodal forces and its (symmetric) stiffness and damping matrices,
+        # integrated over the parts where the penetration is positive (3-point Gauss)
+        e0 = ddot[p0]
+        em = ddot[p0 + 1]
+        e1 = ddot[p0 + 2]
+        f0 = f1 = f2 = 0.0
+        k00 = k01 = k02 = k11 = k12 = k22 = 0.0
+        l00 = l01 = l02 = l11 = l12 = l22 = 0.0
         for part in range(n_parts):
             lo = edges[part, 0]
             span = edges[part, 1] - lo
             for g_i in range(3):
                 sq = lo + span * GAUSS_S[g_i]
                 wq = span * GAUSS_W[g_i] * element_length
-                nshape[0] = (2.0 * sq - 1.0) * (sq - 1.0)
-                nshape[1] = 4.0 * sq * (1.0 - sq)
-                nshape[2] = sq * (2.0 * sq - 1.0)
-                dq = nshape[0] * d0 + nshape[1] * dm + nshape[2] * d1
-                ddq = nshape[0] * ddot[p0] + nshape[1] * ddot[p0 + 1] + nshape[2] * ddot[p0 + 2]
-                factor = 1.0 + chi * ddq / v_max
+                n0 = (2.0 * sq - 1.0) * (sq - 1.0)
+                n1 = 4.0 * sq * (1.0 - sq)
+                n2 = sq * (2.0 * sq - 1.0)
+                dq = n0 * d0 + n1 * dm + n2 * d1
+                ddq = n0 * e0 + n1 * em + n2 * e1
+                factor = 1.0 + ddq * inv_vmax
                 damped = factor > 0.0
                 if not damped:
                     factor = 0.0
                 dpos = dq if dq > 0.0 else 0.0
-                pressure = k_l * dpos * factor
+                wp = wq * k_l * dpos * factor
                 kk = wq * k_l * factor if dq > 0.0 else 0.0
-                cc = wq * k_l * dpos * chi / v_max if damped else 0.0
+                cc = wq * k_l * dpos * inv_vmax if damped else 0.0
                 kk += c_v * cc
-                for a in range(3):
-                    fnod[a] += wq * pressure * nshape[a]
-                    for b in range(3):
-                        kc[a, b] += kk * nshape[a] * nshape[b]
-                        cl[a, b] += cc * nshape[a] * nshape[b]
-        # dF_a/dq_S = Σ_b kc[a, b]·B_b, with B_b = [1, ∂g/∂φ, −H at the rail columns];
-        # nonzero only in columns 0, 1 and c_lo … c_hi + 3
+                f0 += wp * n0
+                f1 += wp * n1
+                f2 += wp * n2
+                k00 += kk * n0 * n0
+                k01 += kk * n0 * n1
+                k02 += kk * n0 * n2
+                k11 += kk * n1 * n1
+                k12 += kk * n1 * n2
+                k22 += kk * n2 * n2
+                l00 += cc * n0 * n0
+                l01 += cc * n0 * n1
+                l02 += cc * n0 * n2
+                l11 += cc * n1 * n1
+                l12 += cc * n1 * n2
+                l22 += cc * n2 * n2
         c_lo = min(col[p0], col[p0 + 2])
-        c_hi = max(col[p0], col[p0 + 2]) + 4
-        for a in range(3):
-            dforce[a, 0] = 0.0
-            dforce[a, 1] = 0.0
-            for i in range(c_lo, c_hi):
-                dforce[a, i] = 0.0
-            for b in range(3):
-                pb = p0 + b
-                kab = kc[a, b]
-                dforce[a, 0] += kab
-                dforce[a, 1] += kab * dgphi[pb] + cl[a, b] * dddot_dphi[pb]
-                cb = col[pb]
-                for k in range(4):
-                    dforce[a, cb + k] -= kab * herm[pb, k]
-        for a in range(3):
-            pa = p0 + a
-            fa = fnod[a]
-            ca = col[pa]
-            # normal part: Q = −Bᵀ F and J = −Bᵀ ∂F/∂q
-            q_out[0] -= fa
-            q_out[1] -= fa * dgphi[pa]
-            jac[1, 1] -= fa * d2gphi[pa]
-            for k in range(4):
-                q_out[ca + k] += fa * herm[pa, k]
-            for idx in range(2 + c_hi - c_lo):
-                i = idx if idx < 2 else c_lo + idx - 2
-                da = dforce[a, i]
-                jac[0, i] -= da
-                jac[1, i] -= dgphi[pa] * da
-                for k in range(4):
-                    jac[ca + k, i] += herm[pa, k] * da
-            # friction at the point and its moment f_T·ρ on the wheel
-            slip = speed - omega * rho[pa]
-            m, dmdv = mu_pt[pa], dmu_pt[pa]
-            ft = m * fa
-            q_out[1] += ft * rho[pa]
-            coef = m * rho[pa]
-            for idx in range(2 + c_hi - c_lo):
-                i = idx if idx < 2 else c_lo + idx - 2
-                jac[1, i] += coef * dforce[a, i]
-            # ∂v_s/∂q = Ω·B(no φ), ∂ρ/∂q = −B(no φ), ∂v_s/∂Ω = −ρ
-            bz = fa * rho[pa] * dmdv * omega - ft
-            jac[1, 0] += bz
-            for k in range(4):
-                jac[1, ca + k] -= bz * herm[pa, k]
-            jac[1, 1] += c_v * fa * rho[pa] * dmdv * (-rho[pa])
+        if col[p0] == col[p0 + 2]:
+            # the element lies on one rail element: every point has the same rail columns
+            _assemble_node(
+                p0,
+                f0,
+                k00,
+                k01,
+                k02,
+                l00,
+                l01,
+                l02,
+                p0,
+                c_lo,
+                herm,
+                dgphi,
+                d2gphi,
+                dddot_dphi,
+                rho,
+                mu_pt,
+                dmu_pt,
+                speed,
+                omega,
+                c_v,
+                q_out,
+                jac,
+            )
+            _assemble_node(
+                p0 + 1,
+                f1,
+                k01,
+                k11,
+                k12,
+                l01,
+                l11,
+                l12,
+                p0,
+                c_lo,
+                herm,
+                dgphi,
+                d2gphi,
+                dddot_dphi,
+                rho,
+                mu_pt,
+                dmu_pt,
+                speed,
+                omega,
+                c_v,
+                q_out,
+                jac,
+            )
+            _assemble_node(
+                p0 + 2,
+                f2,
+                k02,
+                k12,
+                k22,
+                l02,
+                l12,
+                l22,
+                p0,
+                c_lo,
+                herm,
+                dgphi,
+                d2gphi,
+                dddot_dphi,
+                rho,
+                mu_pt,
+                dmu_pt,
+                speed,
+                omega,
+                c_v,
+                q_out,
+                jac,
+            )
+        else:
+            _assemble_straddling(
+                p0,
+                f0,
+                f1,
+                f2,
+                k00,
+                k01,
+                k02,
+                k11,
+                k12,
+                k22,
+                l00,
+                l01,
+                l02,
+                l11,
+                l12,
+                l22,
+                col,
+                herm,
+                dgphi,
+                d2gphi,
+                dddot_dphi,
+                rho,
+                mu_pt,
+                dmu_pt,
+                omega,
+                c_v,
+                q_out,
+                jac,
+            )
+        for pa in range(p0, p0 + 3):
+            fa = f0 if pa == p0 else (f1 if pa == p0 + 1 else f2)
             totals[0] += fa
-            totals[1] += ft
-            totals[2] += fa * slip
+            totals[1] += mu_pt[pa] * fa
+            totals[2] += fa * (speed - omega * rho[pa])
             totals[3] += fa * (r_w + dev_pt[pa])
-            element_force[e] += fa
+        element_force[e] += f0 + f1 + f2
     return at_end
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _assemble_node(
+    pa: int,
+    fa: float,
+    ka0: float,
+    ka1: float,
+    ka2: float,
+    la0: float,
+    la1: float,
+    la2: float,
+    p0: int,
+    c: int,
+    herm: np.ndarray,
+    dgphi: np.ndarray,
+    d2gphi: np.ndarray,
+    dddot_dphi: np.ndarray,
+    rho: np.ndarray,
+    mu_pt: np.ndarray,
+    dmu_pt: np.ndarray,
+    speed: float,
+    omega: float,
+    c_v: float,
+    q_out: np.ndarray,
+    jac: np.ndarray,
+) -> None:
+    """Node ``pa``'s generalised forces and tangent, for an element whose three points all
+    lie on the rail element of columns c … c + 3 (the common case).
+
+    With B_b = [1, ∂g/∂φ, −H_b] the point's row of ∂δ/∂q_S, the node's force derivative is
+    dF_a = Σ_b k_ab·B_b (+ l_ab·∂δ̇/∂φ in the φ column); Q = −Bᵀ F plus friction on φ, so
+    J = −B_aᵀ dF_a + the friction row.
+    """
+    p1 = p0 + 1
+    p2 = p0 + 2
+    # dF_a over the columns (z1, φ, rail c … c + 3)
+    d0 = ka0 + ka1 + ka2
+    d1 = (
+        ka0 * dgphi[p0]
+        + ka1 * dgphi[p1]
+        + ka2 * dgphi[p2]
+        + la0 * dddot_dphi[p0]
+        + la1 * dddot_dphi[p1]
+        + la2 * dddot_dphi[p2]
+    )
+    r0 = -(ka0 * herm[p0, 0] + ka1 * herm[p1, 0] + ka2 * herm[p2, 0])
+    r1 = -(ka0 * herm[p0, 1] + ka1 * herm[p1, 1] + ka2 * herm[p2, 1])
+    r2 = -(ka0 * herm[p0, 2] + ka1 * herm[p1, 2] + ka2 * herm[p2, 2])
+    r3 = -(ka0 * herm[p0, 3] + ka1 * herm[p1, 3] + ka2 * herm[p2, 3])
+    ga = dgphi[pa]
+    ra = rho[pa]
+    m = mu_pt[pa]
+    dmdv = dmu_pt[pa]
+    ft = m * fa
+    # normal part: Q = −Bᵀ F
+    q_out[0] -= fa
+    q_out[1] += ft * ra - fa * ga
+    # row z1: −dF_a; row φ: (m·ρ − ∂g/∂φ)·dF_a (normal and friction moment); rail rows: H·dF_a
+    s1 = m * ra - ga
+    jac[0, 0] -= d0
+    jac[0, 1] -= d1
+    jac[0, c] -= r0
+    jac[0, c + 1] -= r1
+    jac[0, c + 2] -= r2
+    jac[0, c + 3] -= r3
+    # ∂v_s/∂q = Ω·B(no φ), ∂ρ/∂q = −B(no φ), ∂v_s/∂Ω = −ρ
+    bz = fa * ra * dmdv * omega - ft
+    jac[1, 0] += s1 * d0 + bz
+    jac[1, 1] += s1 * d1 - fa * d2gphi[pa] - c_v * fa * ra * ra * dmdv
+    jac[1, c] += s1 * r0 - bz * herm[pa, 0]
+    jac[1, c + 1] += s1 * r1 - bz * herm[pa, 1]
+    jac[1, c + 2] += s1 * r2 - bz * herm[pa, 2]
+    jac[1, c + 3] += s1 * r3 - bz * herm[pa, 3]
+    for k in range(4):
+        h = herm[pa, k]
+        q_out[c + k] += fa * h
+        jac[c + k, 0] += h * d0
+        jac[c + k, 1] += h * d1
+        jac[c + k, c] += h * r0
+        jac[c + k, c + 1] += h * r1
+        jac[c + k, c + 2] += h * r2
+        jac[c + k, c + 3] += h * r3
+
+
+@njit(cache=True, fastmath=True)
+def _assemble_straddling(
+    p0: int,
+    f0: float,
+    f1: float,
+    f2: float,
+    k00: float,
+    k01: float,
+    k02: float,
+    k11: float,
+    k12: float,
+    k22: float,
+    l00: float,
+    l01: float,
+    l02: float,
+    l11: float,
+    l12: float,
+    l22: float,
+    col: np.ndarray,
+    herm: np.ndarray,
+    dgphi: np.ndarray,
+    d2gphi: np.ndarray,
+    dddot_dphi: np.ndarray,
+    rho: np.ndarray,
+    mu_pt: np.ndarray,
+    dmu_pt: np.ndarray,
+    omega: float,
+    c_v: float,
+    q_out: np.ndarray,
+    jac: np.ndarray,
+) -> None:
+    """As :func:`_assemble_node` for the three nodes of an element that crosses a rail node
+    (its points on two rail elements): the general form over the columns it touches."""
+    kc = np.array([[k00, k01, k02], [k01, k11, k12], [k02, k12, k22]])
+    cl = np.array([[l00, l01, l02], [l01, l11, l12], [l02, l12, l22]])
+    fnod = (f0, f1, f2)
+    n_s = q_out.shape[0]
+    c_lo = min(col[p0], col[p0 + 2])
+    c_hi = max(col[p0], col[p0 + 2]) + 4
+    dforce = np.zeros((3, n_s))
+    for a in range(3):
+        for b in range(3):
+            pb = p0 + b
+            kab = kc[a, b]
+            dforce[a, 0] += kab
+            dforce[a, 1] += kab * dgphi[pb] + cl[a, b] * dddot_dphi[pb]
+            cb = col[pb]
+            for k in range(4):
+                dforce[a, cb + k] -= kab * herm[pb, k]
+    for a in range(3):
+        pa = p0 + a
+        fa = fnod[a]
+        ca = col[pa]
+        q_out[0] -= fa
+        q_out[1] -= fa * dgphi[pa]
+        jac[1, 1] -= fa * d2gphi[pa]
+        for k in range(4):
+            q_out[ca + k] += fa * herm[pa, k]
+        m, dmdv = mu_pt[pa], dmu_pt[pa]
+        ft = m * fa
+        q_out[1] += ft * rho[pa]
+        coef = m * rho[pa]
+        for idx in range(2 + c_hi - c_lo):
+            i = idx if idx < 2 else c_lo + idx - 2
+            da = dforce[a, i]
+            jac[0, i] -= da
+            jac[1, i] += (coef - dgphi[pa]) * da
+            for k in range(4):
+                jac[ca + k, i] += herm[pa, k] * da
+        bz = fa * rho[pa] * dmdv * omega - ft
+        jac[1, 0] += bz
+        for k in range(4):
+            jac[1, ca + k] -= bz * herm[pa, k]
+        jac[1, 1] -= c_v * fa * rho[pa] * dmdv * rho[pa]

@@ -22,7 +22,7 @@ from simulator._contact_kernel import evaluate_contact_into
 OK, WINDOW_END, NO_CONVERGENCE = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _line_nodes(x: float, xi_lo: float, xi_hi: float, le: float) -> tuple[int, int]:
     """First element under the contact line and the last rail node it needs."""
     first = int(math.floor((x + xi_lo) / le))
@@ -39,7 +39,7 @@ def _dot_split(ar: np.ndarray, ai: np.ndarray, br: np.ndarray, bi: np.ndarray) -
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _modal_value(phi_row: np.ndarray, coef: np.ndarray) -> float:
     """Re(Σ_m φ_m·c_m)."""
     acc = 0.0
@@ -48,7 +48,7 @@ def _modal_value(phi_row: np.ndarray, coef: np.ndarray) -> float:
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def march(
     step0: int,
     step1: int,
@@ -72,7 +72,7 @@ def march(
     tab_all: np.ndarray,
     slope_all: np.ndarray,
     curv_all: np.ndarray,
-    bmax_all: np.ndarray,
+    bounds_all: np.ndarray,
     elf_all: np.ndarray,
     contact_flt: np.ndarray,
     reg: int,
@@ -193,7 +193,7 @@ def march(
     max_pts = 0
     for w in range(n_w):
         max_pts = max(max_pts, w_int[w, 3] - w_int[w, 2])
-    work = np.empty((max_pts, 13))
+    work = np.empty((max_pts, 14))
     work_col = np.empty(max_pts, dtype=np.int64)
     lasts = np.empty(n_w, dtype=np.int64)
     for step in range(step0 + 1, step1 + 1):
@@ -411,7 +411,7 @@ def march(
                     tab_all[tl:th],
                     slope_all[tl:th],
                     curv_all[tl:th],
-                    bmax_all[bl:bh],
+                    bounds_all[bl:bh],
                     w_int[w, 8],
                     rail_table,
                     rail_step,
@@ -587,7 +587,7 @@ def march(
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _is_rail_rotation(track_dof: int, rail_nodes: np.ndarray) -> bool:
     """Whether a track DOF is a rail node's rotation θ (rail nodes are numbered in order)."""
     lo = 0
@@ -605,7 +605,7 @@ def _is_rail_rotation(track_dof: int, rail_nodes: np.ndarray) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _solve_in_place(a: np.ndarray, b: np.ndarray, n: int) -> None:
     """Solve a[:n, :n]·x = b[:n] by Gaussian elimination with partial pivoting; x into b
     (a is overwritten). S has a few dozen DOFs at most: no allocation, no LAPACK call."""

@@ -155,7 +155,7 @@ class LineContact:
         self.rail_table, self.rail_step = rail_surface or (np.zeros(1), 1.0)
         self._reg = 0 if params.friction_regularisation == "atan" else 1
         self._element_force = np.zeros(n_el)
-        self._work = np.empty((len(self.xi), 13))  # the kernel's scratch space
+        self._work = np.empty((len(self.xi), 14))  # the kernel's scratch space
         self._work_col = np.empty(len(self.xi), dtype=np.int64)
         self._totals = np.zeros(4)
 
@@ -201,7 +201,7 @@ class LineContact:
             self.profile.table,
             self.profile.slope_table,
             self.profile.curvature_table,
-            self.profile.block_max,
+            self.profile.block_bounds,
             self.profile.block,
             self.rail_table,
             self.rail_step,

@@ -257,7 +257,7 @@ class FastSimulation(Simulation):
                 packed.table,
                 packed.slope,
                 packed.curvature,
-                packed.block_max,
+                packed.block_bounds,
                 packed.element_force,
                 contact_flt,
                 reg,
@@ -352,7 +352,7 @@ class _PackedWheels:
                 "table",
                 "slope",
                 "curvature",
-                "block_max",
+                "block_bounds",
             )
         }
         n_w = len(sim.wheels)
@@ -361,7 +361,7 @@ class _PackedWheels:
         offsets = {"pts": 0, "tab": 0, "bm": 0, "el": 0}
         for i, w in enumerate(sim.wheels):
             c, prof = w.contact, w.profile
-            n_pts, n_tab, n_bm = len(c.xi), len(prof.table), len(prof.block_max)
+            n_pts, n_tab, n_bm = len(c.xi), len(prof.table), len(prof.block_bounds)
             o = offsets
             self.w_int[i] = (
                 w.dofs[3],
@@ -388,9 +388,10 @@ class _PackedWheels:
             parts["table"].append(prof.table)
             parts["slope"].append(prof.slope_table)
             parts["curvature"].append(prof.curvature_table)
-            parts["block_max"].append(prof.block_max)
+            parts["block_bounds"].append(prof.block_bounds)
         joined = {
-            k: np.ascontiguousarray(np.concatenate(v), dtype=np.float64) for k, v in parts.items()
+            k: np.ascontiguousarray(np.concatenate(v, axis=0), dtype=np.float64)
+            for k, v in parts.items()
         }
         self.xi = joined["xi"]
         self.cos_alpha = joined["cos_alpha"]
@@ -399,7 +400,7 @@ class _PackedWheels:
         self.table = joined["table"]
         self.slope = joined["slope"]
         self.curvature = joined["curvature"]
-        self.block_max = joined["block_max"]
+        self.block_bounds = joined["block_bounds"]
         self.element_force = np.zeros(offsets["el"])
 
 

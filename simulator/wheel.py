@@ -233,6 +233,20 @@ class WheelProfile:
         """Largest Δr (≥ 0) of each block of ``block`` table entries: a bound for the contact."""
         return np.maximum(self.table[:-1].reshape(-1, self.block).max(axis=1), 0.0)
 
+    @cached_property
+    def block_bounds(self) -> FloatArray:
+        """Per block of ``block`` table entries: its largest Δr (≥ 0), and 1 where any of the
+        three tables is non-zero on the block or at the entry after it (which the block's last
+        interval interpolates to), else 0: the contact kernel skips the lookups of a round
+        stretch of tread."""
+        n = len(self.table) - 1
+        ends = np.arange(self.block, n + 1, self.block)
+        live = np.zeros(n // self.block)
+        for tab in (self.table, self.slope_table, self.curvature_table):
+            nonzero = tab[:-1].reshape(-1, self.block).any(axis=1) | (tab[ends] != 0.0)
+            live = np.maximum(live, nonzero.astype(np.float64))
+        return np.ascontiguousarray(np.column_stack([self.block_max, live]))
+
     @property
     def healthy(self) -> bool:
         """True when the wheel is perfectly round."""

@@ -124,3 +124,23 @@ def test_fourier_representation_keeps_nh_harmonics() -> None:
     assert fourier.table.mean() == pytest.approx(exact.table.mean(), rel=1e-9)
     # 401 harmonics resolve 7.8 mm wavelengths: the 100 mm scale keeps its height within 5 %
     assert fourier.max_height == pytest.approx(2e-3, rel=0.05)
+
+
+@pytest.mark.parametrize(
+    "defect",
+    [ScaleDefect(height=1.0e-3, length=0.08, angle=1.0), FlatDefect(length=0.06, angle=4.0)],
+)
+def test_block_bounds_flag_every_block_the_kernel_may_not_skip(defect: object) -> None:
+    """The contact kernel skips the table lookups on blocks flagged round: a flagged-round
+    block's interpolation must read only zeros from all three tables (the entry after it too)."""
+    profile = WheelProfile.from_params(WheelParams(r_w=0.46, defects=(defect,)))
+    bounds = profile.block_bounds
+    n_blocks = (len(profile.table) - 1) // profile.block
+    assert bounds.shape == (n_blocks, 2)
+    np.testing.assert_array_equal(bounds[:, 0], profile.block_max)
+    assert 0 < bounds[:, 1].sum() < n_blocks  # the defect is local
+    for b in np.flatnonzero(bounds[:, 1] == 0.0):
+        span = slice(b * profile.block, (b + 1) * profile.block + 1)
+        for tab in (profile.table, profile.slope_table, profile.curvature_table):
+            assert not np.any(tab[span])
+    assert not WheelProfile.from_params(WheelParams(r_w=0.46)).block_bounds[:, 1].any()
