@@ -5,7 +5,7 @@ line-contact model (Simulator I), then on the fast path (:mod:`simulator.fast`) 
 and at its operating step (2·10⁻⁵ s), then a 4-axle wagon on both. ``--duration`` shortens the
 runs for a quick figure.
 
-    python benchmarks/bench_simulator.py [--duration 1.7] [--sleepers 60]
+    python benchmarks/bench_simulator.py [--duration 1.7] [--sleepers 60] [--fast-only]
 
 ``--effects`` instead runs one impact window of the paper case (``paper_case(impact_time=0.04,
 duration=0.065)``) once per track effect of Simulator III and prints, for each, the peak F_N, the
@@ -18,8 +18,13 @@ moves the paper case"):
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
+
+# one core: BLAS threads spinning after the set-up's matrix work would take the other
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from simulator.fast import FastSimulation
 from simulator.fast_validation import FAST_DT
@@ -93,6 +98,12 @@ def main() -> None:
     parser.add_argument(
         "--effects", action="store_true", help="cost and effect of each track effect instead"
     )
+    parser.add_argument(
+        "--fast-only",
+        action="store_true",
+        help="skip the full model (about 7 min here): the fast path's figures only, its "
+        "differences against the full model left out",
+    )
     args = parser.parse_args()
 
     # compile (or load from numba's cache) outside the timed run
@@ -108,6 +119,15 @@ def main() -> None:
         n_sleepers=args.sleepers,
         dt=args.dt,
     )
+    if args.fast_only:
+        FastSimulation.build_fast(case).run()  # compile outside the timed runs
+        for dt in (args.dt, FAST_DT):
+            fast_path(
+                case.model_copy(update={"solver": case.solver.model_copy(update={"dt": dt})}),
+                None,
+            )
+        wagon(FAST_DT, fast_path=True)
+        return
     started = time.perf_counter()
     sim = Simulation.build(case)
     built = time.perf_counter()
@@ -137,13 +157,15 @@ def main() -> None:
     wagon(FAST_DT, fast_path=True)
 
 
-def fast_path(case: Case, full_peaks: tuple[float, float]) -> None:
+def fast_path(case: Case, full_peaks: tuple[float, float] | None) -> None:
     """The paper case on the fast path: build (modal decomposition, cached) and run."""
     started = time.perf_counter()
     sim = FastSimulation.build_fast(case)
     built = time.perf_counter()
+    cpu = time.process_time()
     result = sim.run()
     done = time.perf_counter()
+    cpu = time.process_time() - cpu
     steps = result.metadata["steps"]
     rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     f_n, pad = result.peaks["normal_force"], result.peaks["pad_force"]
@@ -154,9 +176,12 @@ def fast_path(case: Case, full_peaks: tuple[float, float]) -> None:
     )
     print(f"  build time: {built - started:.2f} s (the modal decomposition comes from the cache)")
     print(f"  wall time: {done - built:.2f} s for {steps} steps")
-    print(f"  steps per second: {steps / (done - built):.0f}")
+    print(f"  steps per second: {steps / (done - built):.0f} (per CPU second: {steps / cpu:.0f})")
     print(f"  Newton iterations per step: {result.metadata['newton_iterations_per_step']:.2f}")
     print(f"  peak memory so far (max RSS): {rss_mib:.0f} MiB")
+    if full_peaks is None:
+        print(f"  peak contact force: {f_n / 1e3:.1f} kN, peak pad force: {pad / 1e3:.1f} kN")
+        return
     print(
         f"  peak contact force: {f_n / 1e3:.1f} kN ({100 * (f_n / full_peaks[0] - 1):+.3f} % "
         f"vs full), peak pad force: {pad / 1e3:.1f} kN "

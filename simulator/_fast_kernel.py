@@ -196,6 +196,13 @@ def march(
     work = np.empty((max_pts, 14))
     work_col = np.empty(max_pts, dtype=np.int64)
     lasts = np.empty(n_w, dtype=np.int64)
+    # scratch for a change of S: the old index of each new DOF, and the rebuilt G and φ rows
+    old_of = np.empty(max_s, dtype=np.int64)
+    flex_new = np.empty((max_s, max_s))
+    phr_new = np.empty((max_s, n_m))
+    phim_new = np.empty((max_s, n_m))
+    pad_gs_new = np.empty((n_sl, max_s))
+    flex_valid = False  # s_flex is rebuilt whole at the first change of S in a call
     for step in range(step0 + 1, step1 + 1):
         t = step * h
         # vehicle predictor q*_v = A_v⁻¹·b_v (the step without contact forces)
@@ -269,6 +276,7 @@ def march(
                     if s_dof[j] == d:
                         where = j
                         break
+                old_of[k] = where
                 if where >= 0:
                     prev_force[k] = s_force_prev[where]
                     tmp_s[k] = s_force_prev2[where]
@@ -326,32 +334,57 @@ def march(
                 s_int[3 + 2 * w] = lasts[w]
             n_s = n_new
             s_int[0] = n_s
+            # the φ rows of S and the pads' answer through the modes to a unit force on each
+            # DOF: kept for the DOFs both sets share, computed for those entering
+            for i in range(n_s):
+                if s_dof[i] < n_v:
+                    continue
+                o = old_of[i]
+                if o >= 0:
+                    for m in range(n_m):
+                        phr_new[i, m] = phr[o, m]
+                        phim_new[i, m] = phim[o, m]
+                    for p in range(n_sl):
+                        pad_gs_new[p, i] = pad_gs[p, o]
+                else:
+                    for m in range(n_m):
+                        phr_new[i, m] = phi[s_dof[i] - n_v, m].real
+                        phim_new[i, m] = phi[s_dof[i] - n_v, m].imag
+                    for p in range(n_sl):
+                        pad_gs_new[p, i] = _dot_split(pgr[p], pgi[p], phr_new[i], phim_new[i])
             for i in range(n_s):
                 if s_dof[i] >= n_v:
                     for m in range(n_m):
-                        phr[i, m] = phi[s_dof[i] - n_v, m].real
-                        phim[i, m] = phi[s_dof[i] - n_v, m].imag
-                    # the pads' answer through the modes to a unit force on this DOF of S
+                        phr[i, m] = phr_new[i, m]
+                        phim[i, m] = phim_new[i, m]
                     for p in range(n_sl):
-                        pad_gs[p, i] = _dot_split(pgr[p], pgi[p], phr[i], phim[i])
+                        pad_gs[p, i] = pad_gs_new[p, i]
             stats[1] += 1
-            # G: the vehicle's Newmark flexibility and the modes' (plus the residual) on S
+            # G: the vehicle's Newmark flexibility and the modes' (plus the residual) on S;
+            # entries between DOFs both sets share are kept (G depends on the DOFs only)
             for i in range(n_s):
                 di = s_dof[i]
-                for j in range(n_s):
+                for j in range(i, n_s):
                     dj = s_dof[j]
-                    if di < n_v and dj < n_v:
-                        s_flex[i, j] = a_inv[di, dj]
+                    if flex_valid and old_of[i] >= 0 and old_of[j] >= 0:
+                        flex_new[i, j] = s_flex[old_of[i], old_of[j]]
+                        flex_new[j, i] = s_flex[old_of[j], old_of[i]]
+                    elif di < n_v and dj < n_v:
+                        flex_new[i, j] = a_inv[di, dj]
+                        flex_new[j, i] = a_inv[dj, di]
                     elif di >= n_v and dj >= n_v:
-                        acc = residual[di - n_v, dj - n_v]
-                        pi = phi[di - n_v]
-                        pj = phi[dj - n_v]
-                        for m in range(n_m):
-                            prod = pi[m] * pj[m] * hold_new[m]
-                            acc += weight_z[m] * prod.real
-                        s_flex[i, j] = acc
+                        modal = _flex_modal(phr[i], phim[i], phr[j], phim[j], hnr, hni, weight_z)
+                        flex_new[i, j] = residual[di - n_v, dj - n_v] + modal
+                        flex_new[j, i] = residual[dj - n_v, di - n_v] + modal
                     else:
-                        s_flex[i, j] = 0.0
+                        flex_new[i, j] = 0.0
+                        flex_new[j, i] = 0.0
+            for i in range(n_s):
+                for j in range(n_s):
+                    s_flex[i, j] = flex_new[i, j]
+            flex_valid = True
+            for i in range(n_s):
+                di = s_dof[i]
                 # residual weights: rotations in metres (R_W, rail element length)
                 s_scale[i] = 1.0
                 if di >= n_v:
@@ -632,6 +665,25 @@ def _solve_in_place(a: np.ndarray, b: np.ndarray, n: int) -> None:
         for c in range(r + 1, n):
             acc -= a[r, c] * b[c]
         b[r] = acc / a[r, r]
+
+
+@njit(cache=True, fastmath=True)
+def _flex_modal(
+    ar: np.ndarray,
+    ai: np.ndarray,
+    br: np.ndarray,
+    bi: np.ndarray,
+    hr: np.ndarray,
+    hi: np.ndarray,
+    weight: np.ndarray,
+) -> float:
+    """Σ_m w_m·Re(a_m·b_m·h_m): the modes' share of G between two DOFs of S."""
+    acc = 0.0
+    for m in range(ar.shape[0]):
+        pr = ar[m] * br[m] - ai[m] * bi[m]
+        pi = ar[m] * bi[m] + ai[m] * br[m]
+        acc += weight[m] * (pr * hr[m] - pi * hi[m])
+    return acc
 
 
 @njit(cache=True, fastmath=True)

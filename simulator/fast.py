@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -113,8 +113,17 @@ class FastSimulation(Simulation):
             raise AssertionError("the modal track's DOFs do not follow the vehicle's")
         return sim
 
-    def run(self, progress: Callable[[float], None] | None = None) -> Result:
-        """Integrate from static equilibrium over the case's duration on the fast path."""
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        record_sleepers: Sequence[int] | None = None,
+    ) -> Result:
+        """Integrate from static equilibrium over the case's duration on the fast path.
+
+        ``record_sleepers`` (numbers from 1): the only pads whose forces are computed; the
+        others are recorded as 0, as are pads out of every wheel's reach (a station needs only
+        its sensors' pads, and each recorded pad costs a pass over the modes).
+        """
         started = time.perf_counter()
         case, model, modal = self.case, self.model, self.modal
         sol = case.solver
@@ -293,7 +302,7 @@ class FastSimulation(Simulation):
                 pad_g,
                 pad_rk,
                 pad_rc,
-                np.ascontiguousarray(model.layout.sleeper_x),
+                _recorded_sleeper_x(model.layout.sleeper_x, record_sleepers),
                 PAD_REACH_BAYS * case.track.l_sl,
                 rec_wheel,
                 rec_q,
@@ -488,6 +497,16 @@ def _fill_peaks(
     pk["pad_force_sleeper"] = int(sleeper) + 1
 
 
+def _recorded_sleeper_x(sleeper_x: FloatArray, record: Sequence[int] | None) -> FloatArray:
+    """The sleepers' positions for the kernel's reach test, a pad left out placed out of reach."""
+    x = np.array(sleeper_x, dtype=np.float64)
+    if record is not None:
+        keep = np.zeros(len(x), dtype=bool)
+        keep[np.asarray(record, dtype=np.int64) - 1] = True
+        x[~keep] = 1e30
+    return np.ascontiguousarray(x)
+
+
 def simulate(
     case: Case,
     progress: Callable[[float], None] | None = None,
@@ -495,8 +514,10 @@ def simulate(
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     cache_dir: Path | None = None,
     contact_element_length: float | None = CONTACT_ELEMENT_LENGTH,
+    record_sleepers: Sequence[int] | None = None,
 ) -> Result:
     """Run ``case`` on the fast path; :class:`FastPathUnsupported` if it cannot (see
-    :func:`refusal`). The result's case is the one that ran (its contact line included)."""
+    :func:`refusal`). The result's case is the one that ran (its contact line included).
+    ``record_sleepers``: as :meth:`FastSimulation.run`."""
     sim = FastSimulation.build_fast(case, cutoff_hz, cache_dir, contact_element_length)
-    return sim.run(progress)
+    return sim.run(progress, record_sleepers)

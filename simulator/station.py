@@ -69,12 +69,14 @@ RAMP_FRACTION = 0.5  # of the margin: length of the blend from quasi-static to d
 ROUGHNESS_LEVELS = {"low": 4.032e-7, "high": 1.080e-6}
 
 
-def run_case(case: Case) -> Result:
+def run_case(case: Case, sensor_sleepers: Sequence[int] | None = None) -> Result:
     """Run one case: the only place the station calls the simulator — the fast path, which
-    tests/test_fast_path.py validates against the full model (coupled bogies included)."""
+    tests/test_fast_path.py validates against the full model (coupled bogies included).
+    ``sensor_sleepers`` (model sleeper numbers from 1): record only those pads (the others
+    come out as 0)."""
     from simulator.fast import simulate
 
-    return simulate(case)
+    return simulate(case, record_sleepers=sensor_sleepers)
 
 
 # --- the train -------------------------------------------------------------------------------
@@ -527,7 +529,7 @@ def _cost(job: BogieJob) -> float:
 def _run_task(task: tuple[BogieJob, tuple[int, ...]]) -> BogieRun:
     job, sleepers = task
     started, cpu = time.perf_counter(), time.process_time()
-    result = run_case(job.case)
+    result = run_case(job.case, sleepers)
     pads = result.arrays["pad_force"][:, [s - 1 for s in sleepers]]
     fn = result.arrays["normal_force_wheels"]
     return BogieRun(job, pads, fn, time.perf_counter() - started, time.process_time() - cpu)
