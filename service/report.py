@@ -12,7 +12,8 @@ are only ever written by :func:`service.jobs.complete`, in the transaction that 
 pass's jobs ``succeeded``; nothing updates them later except ``assessments.current``, which
 changes in that same kind of transaction. So a serialised report stays right for as long as the
 state it was built from is what the database holds: :class:`ReportCache` keeps the serialised
-bodies and serves one only while a fresh read of the state (two small selects) still matches.
+bodies and serves one only while a fresh read of the state still matches. That read is
+:class:`StateProbe`'s: one select, straight on a DBAPI cursor in autocommit (one round trip).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from sqlalchemy import bindparam, func, select
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
+from service.db import make_engine
 from service.models import ASSESSMENT_FIELDS, Assessment, Job, Pass, PassVehicle, Vehicle
 
 Reader = Session | Connection
@@ -85,11 +87,6 @@ class ReportState:
     """How many ``pass_vehicles`` rows the pass has."""
 
     @property
-    def fingerprint(self) -> Hashable:
-        """Equal for two states exactly when their reports are equal."""
-        return (tuple(self.pass_row), tuple(tuple(job) for job in self.jobs), self.vehicles)
-
-    @property
     def latest_job(self) -> Any | None:
         """The newest job, whatever its status."""
         return self.jobs[-1] if self.jobs else None
@@ -123,6 +120,61 @@ def report_state(session: Reader, pass_id: int) -> ReportState | None:
         return None
     job_rows = session.execute(_STATE_JOBS, {"pass_id": pass_id}).all()
     return ReportState(pass_row=row, jobs=tuple(job_rows), vehicles=int(row.n_vehicles))
+
+
+_PROBE = (
+    select(
+        *(_passes.c[name] for name in PASS_FIELDS),
+        select(func.count())
+        .select_from(_pass_vehicles)
+        .where(_pass_vehicles.c.pass_id == _passes.c.id)
+        .scalar_subquery(),
+        *(_jobs.c[name] for name in JOB_FIELDS),
+    )
+    .select_from(_passes.outerjoin(_jobs, _jobs.c.pass_id == _passes.c.id))
+    .where(_passes.c.id == bindparam("pass_id"))
+    .order_by(_jobs.c.id)
+)
+"""Everything :class:`ReportState` holds in one select: the pass's columns, its count of
+vehicles, and one row per job, oldest first (a pass without jobs: one row, the job's columns
+null)."""
+
+
+class StateProbe:
+    """The fingerprint of a pass's :class:`ReportState`, read as cheaply as the database allows.
+
+    :data:`_PROBE`, compiled once for the engine's dialect, runs straight on a DBAPI cursor of
+    a connection in autocommit (its own small pool): on PostgreSQL one round trip, no
+    ``BEGIN`` and no ``ROLLBACK``; no SQLAlchemy result processing. The fingerprint is the
+    raw rows: two reads give equal fingerprints exactly when the state is the same (every
+    column of the state is in them). Reports themselves are built from :func:`report_state`.
+    """
+
+    def __init__(self, url: str, pool_size: int = 4, max_overflow: int = 16) -> None:
+        self.engine = make_engine(
+            url, isolation_level="AUTOCOMMIT", pool_size=pool_size, max_overflow=max_overflow
+        )
+        compiled = _PROBE.compile(dialect=self.engine.dialect)
+        self.sql = compiled.string
+        self.positional = compiled.positional
+
+    def fingerprint(self, pass_id: int) -> Hashable | None:
+        """The state's fingerprint, None if there is no pass ``pass_id``."""
+        params: Any = (pass_id,) if self.positional else {"pass_id": pass_id}
+        connection = self.engine.raw_connection()
+        try:
+            cursor = connection.cursor()
+            try:
+                cursor.execute(self.sql, params)
+                rows = cursor.fetchall()
+            finally:
+                cursor.close()
+        finally:
+            connection.close()
+        return tuple(tuple(row) for row in rows) if rows else None
+
+    def dispose(self) -> None:
+        self.engine.dispose()
 
 
 def severity_key(wheel: dict[str, Any]) -> tuple[float, float, float]:
@@ -290,11 +342,11 @@ class CachedReport:
 class ReportCache:
     """Serialised reports of one API process, least recently used out past ``max_bytes``.
 
-    An entry is keyed by the pass and the representation (sort, history, JSON or CSV) and carries
-    the fingerprint of the :class:`ReportState` it was built from; :meth:`get` returns it only
-    for the same fingerprint. Every request reads the state afresh, so a change made by any
-    process (a worker completing a job, a retry, a reassessment) is seen by the next request:
-    nothing has to be invalidated.
+    An entry is keyed by the pass and the representation (sort, history, JSON or CSV) and
+    carries the fingerprint (:class:`StateProbe`) of the state it was built from; :meth:`get`
+    returns it only for the same fingerprint. Every request reads the state afresh, so a change
+    made by any process (a worker completing a job, a retry, a reassessment) is seen by the next
+    request: nothing has to be invalidated.
     """
 
     def __init__(self, max_bytes: int = 64 * 1024 * 1024) -> None:

@@ -28,7 +28,7 @@ from service.api.routes import (
 )
 from service.db import make_engine, make_sessionmaker
 from service.metrics import Metrics
-from service.report import ReportCache
+from service.report import ReportCache, StateProbe
 from service.settings import Settings
 from service.worker import WorkerThread
 
@@ -52,6 +52,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.settings = settings
         app.state.engine = engine
         app.state.sessions = make_sessionmaker(engine)
+        app.state.state_probe = StateProbe(settings.resolved_database_url)
         app.state.metrics = Metrics(app.state.sessions)
         app.state.worker = None
         settings.tmp_dir.mkdir(parents=True, exist_ok=True)
@@ -63,6 +64,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             if app.state.worker is not None:
                 app.state.worker.close()
+            app.state.state_probe.dispose()
             engine.dispose()
 
     app = FastAPI(

@@ -42,8 +42,10 @@ from service.models import ASSESSMENT_FIELDS, AuditEvent, Job, Pass
 from service.report import (
     CachedReport,
     ReportCache,
+    StateProbe,
     assessment_history,
     etag_matches,
+    etag_of,
     job_out,
     job_url,
     pass_report,
@@ -367,34 +369,41 @@ async def get_pass(
 
 
 def _report_entry(app: Any, pass_id: int, sort: str, history: bool, as_csv: bool) -> CachedReport:
-    """The serialised report: the cached one while the pass's state is unchanged, else built
-    (and cached). One connection, Core selects: two small ones when the cache has it."""
+    """The serialised report: the cached one while the pass's state is unchanged (one select of
+    :class:`StateProbe`), else built and cached."""
     cache: ReportCache = app.state.report_cache
+    probe: StateProbe = app.state.state_probe
     variant = (sort, "csv") if as_csv else (sort, "json", history)
+    fingerprint = probe.fingerprint(pass_id)
+    if fingerprint is None:
+        raise error(status.HTTP_404_NOT_FOUND, "not_found", f"no pass {pass_id}")
+    entry = cache.get(pass_id, variant, fingerprint)
+    if entry is not None:
+        return entry
     with app.state.engine.connect() as connection:
         state = report_state(connection, pass_id)
         if state is None:
             raise error(status.HTTP_404_NOT_FOUND, "not_found", f"no pass {pass_id}")
-        entry = cache.get(pass_id, variant, state.fingerprint)
-        if entry is not None:
-            return entry
         report = pass_report(connection, state, sort)
         if as_csv:
             answer = _report_csv(report)
-            return cache.put(
-                pass_id,
-                variant,
-                state.fingerprint,
-                bytes(answer.body),
-                answer.media_type or CSV_TYPE,
-                [("Content-Disposition", answer.headers["content-disposition"])],
+            body = bytes(answer.body)
+            media_type = answer.media_type or CSV_TYPE
+            headers = [("Content-Disposition", answer.headers["content-disposition"])]
+        else:
+            if history:
+                report["assessments"] = assessment_history(connection, state)
+            body = (
+                PassReport.model_validate(report)
+                .model_dump_json(exclude=None if history else {"assessments"})
+                .encode()
             )
-        if history:
-            report["assessments"] = assessment_history(connection, state)
-        body = PassReport.model_validate(report).model_dump_json(
-            exclude=None if history else {"assessments"}
-        )
-        return cache.put(pass_id, variant, state.fingerprint, body.encode(), "application/json")
+            media_type, headers = "application/json", []
+    # Kept only if the state did not change while the report was built: the report is then the
+    # one of the state probed first (a state never comes back once it has changed).
+    if probe.fingerprint(pass_id) != fingerprint:
+        return CachedReport(fingerprint, body, media_type, etag_of(body), tuple(headers))
+    return cache.put(pass_id, variant, fingerprint, body, media_type, headers)
 
 
 @router.get(
