@@ -215,16 +215,25 @@ def _alarms(session: Session, limit: int) -> dict[str, Any]:
             select(Alarm.id).where(Alarm.state.in_(states)).order_by(*order).limit(limit)
         )
     )
-    rows = session.execute(
-        select(Alarm, Wheel, Vehicle)
+    rows = session.execute(  # columns, not ORM objects: hundreds of rows at every poll
+        select(
+            *(getattr(Alarm, name) for name in ALARM_FIELDS),
+            Alarm.acknowledged_by,
+            Wheel.id.label("wheel_id"),
+            Wheel.axle,
+            Wheel.side,
+            Vehicle.id.label("vehicle_pk"),
+            Vehicle.external_id,
+            Vehicle.vehicle_type,
+        )
+        .select_from(Alarm)
         .join(Wheel, Wheel.id == Alarm.wheel_id)
         .join(Vehicle, Vehicle.id == Wheel.vehicle_id)
         .where(Alarm.id.in_(ids))
         .order_by(*order)
     ).all()
     details: dict[tuple[int, int], Any] = {}
-    pairs = [(w.id, a.last_pass_id) for a, w, _ in rows if a.last_pass_id is not None]
-    if pairs:
+    if ids:
         for found in session.execute(
             select(
                 Assessment.wheel_id,
@@ -233,26 +242,29 @@ def _alarms(session: Session, limit: int) -> dict[str, Any]:
                 Assessment.defect,
                 Assessment.rule,
                 Assessment.reason,
-            ).where(  # by the pass index; the wheels filter in SQL, before any JSON is read
-                Assessment.pass_id.in_({p for _, p in pairs}),
-                Assessment.wheel_id.in_({w for w, _ in pairs}),
-                Assessment.current.is_(True),
             )
+            .select_from(Alarm)
+            .join(  # each alarm's wheel in its last pass: one search of the pass-wheel index
+                Assessment,
+                (Assessment.pass_id == Alarm.last_pass_id)
+                & (Assessment.wheel_id == Alarm.wheel_id),
+            )
+            .where(Alarm.id.in_(ids), Assessment.current.is_(True))
         ).all():
             details[(found.wheel_id, found.pass_id)] = found
     items = []
-    for alarm, wheel, vehicle in rows:
-        assessment = details.get((wheel.id, alarm.last_pass_id or 0))
+    for alarm in rows:
+        assessment = details.get((alarm.wheel_id, alarm.last_pass_id or 0))
         items.append(
             {name: getattr(alarm, name) for name in ALARM_FIELDS}
             | {
                 "url": f"/api/v1/alarms/{alarm.id}",
-                "wheel_id": wheel.id,
-                "vehicle_id": vehicle.external_id,
-                "vehicle_key": vehicle.external_id or str(vehicle.id),
-                "vehicle_type": vehicle.vehicle_type,
-                "axle": wheel.axle,
-                "side": wheel.side,
+                "wheel_id": alarm.wheel_id,
+                "vehicle_id": alarm.external_id,
+                "vehicle_key": alarm.external_id or str(alarm.vehicle_pk),
+                "vehicle_type": alarm.vehicle_type,
+                "axle": alarm.axle,
+                "side": alarm.side,
                 "height_interval_mm": assessment.height_interval_mm if assessment else None,
                 "defect": assessment.defect if assessment else None,
                 "rule": assessment.rule if assessment else None,

@@ -100,6 +100,7 @@ class Pass(Base):
         Index("ix_passes_station_recorded", "station_id", "recorded_at"),
         Index("ix_passes_recorded_at", "recorded_at"),
         Index("ix_passes_status", "status"),
+        Index("ix_passes_processed_at", "processed_at"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -207,6 +208,16 @@ class Assessment(Base):
         CheckConstraint(_in("side", SIDES), name="side"),
         Index("ix_assessments_pass_job", "pass_id", "job_id"),
         Index("ix_assessments_wheel_current", "wheel_id", "current"),
+        # the overview's counts by level of many passes, read from the index alone (the rows
+        # hold the signatures), and one wheel's row of a pass found without a scan
+        Index(
+            "ix_assessments_pass_wheel",
+            "pass_id",
+            "wheel_id",
+            "current",
+            "level",
+            "speed_limit_kmh",
+        ),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -315,6 +326,7 @@ class Alarm(Base):
         ),
         Index("ix_alarms_state_level", "state", "level"),
         Index("ix_alarms_last_seen_at", "last_seen_at"),
+        Index("ix_alarms_updated_at", "updated_at"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
