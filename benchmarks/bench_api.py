@@ -7,7 +7,8 @@ time each:
 - report GETs per second and p50 / p99 latency at a fixed concurrency, of the report of a
   60-axle pass (120 wheels);
 - upload to report for the 60-axle pass: the upload (202, stored), then its report with every
-  wheel. With ``detector.assessment`` a ``scalewatch worker`` assesses it; without, the 120
+  wheel. With ``detector.assessment`` a ``scalewatch worker`` assesses it (started and warmed
+  up before the upload, as a deployed worker is; its start-up time is printed); without, the 120
   assessment rows (contract-shaped) are stored through the worker's storage path
   (``jobs.complete``) and the time printed is upload + storing + the first report GET;
 - uploads per minute sustained (small distinct passes, a few clients at once);
@@ -160,6 +161,28 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
+def _start_worker(env: dict[str, str]) -> tuple[subprocess.Popen[str], float]:
+    """``scalewatch worker`` at log level info; returns once it logs that it is ready."""
+    started = time.perf_counter()
+    worker = subprocess.Popen(
+        [sys.executable, "-m", "service.cli", "worker"],
+        env={**env, "SCALEWATCH_LOG_LEVEL": "info"},
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert worker.stderr is not None
+    for line in worker.stderr:
+        if " ready " in line:
+            break
+    else:
+        raise SystemExit(f"the worker stopped before it was ready (exit {worker.wait()})")
+    ready_s = time.perf_counter() - started
+    # keep reading its log so that it never blocks on a full pipe
+    threading.Thread(target=worker.stderr.read, daemon=True).start()
+    return worker, ready_s
+
+
 def bench(kind: str, url: str, duration_s: float, concurrency: int, workers: int = 1) -> None:
     from sqlalchemy import select
 
@@ -182,26 +205,31 @@ def bench(kind: str, url: str, duration_s: float, concurrency: int, workers: int
             big = root / "train.mcap"
             write_pass(synthetic_pass(), big)
             data = big.read_bytes()
-            started = time.perf_counter()
-            answer = server.upload(data, key)
-            upload_s = time.perf_counter() - started
-            assert answer.status == 202, answer.body
-            accepted = answer.json()
             sessions = make_sessionmaker(make_engine(server.env["SCALEWATCH_DATABASE_URL"]))
             try:
                 import detector.assessment  # noqa: F401
 
-                worker = subprocess.Popen(
-                    [sys.executable, "-m", "service.cli", "worker"], env=server.env, cwd=ROOT
-                )
+                # a running worker, as in service: started and warmed up before the train comes
+                worker, ready_s = _start_worker(server.env)
+                started = time.perf_counter()
+                answer = server.upload(data, key)
+                upload_s = time.perf_counter() - started
+                assert answer.status == 202, answer.body
+                accepted = answer.json()
                 while server.get(accepted["url"], key).json()["status"] not in (
                     "processed",
                     "failed",
                 ):
-                    time.sleep(0.05)
+                    time.sleep(0.02)
                 worker.terminate()
-                how = "assessed by a worker"
+                worker.wait(timeout=30)
+                how = f"assessed by a running worker (its start and warm-up: {ready_s:.1f} s)"
             except ImportError:
+                started = time.perf_counter()
+                answer = server.upload(data, key)
+                upload_s = time.perf_counter() - started
+                assert answer.status == 202, answer.body
+                accepted = answer.json()
                 rows = [
                     wheel(a % 4 + 1, s, "exceeds" if a == 5 else "ok", 0.1, vehicle=a // 4 + 1)
                     for a in range(60)

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import logging
 import math
 import os
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -78,6 +80,23 @@ def assess(pass_: Pass, *, vehicle_type: str | None = None) -> list[dict[str, An
         message = getattr(exc, "message", None) or f"{type(exc).__name__}: {exc}"
         raise AssessmentFailed(code, str(message)) from exc
     return [_checked_row(i, row) for i, row in enumerate(rows)]
+
+
+def warm_up() -> float | None:
+    """Import the detector and load its library and policy now, so that the first pass a worker
+    takes costs what every later one does. Returns the seconds it took, or None (logged) when
+    the detector cannot be loaded: the jobs then fail with the reason, as without a warm-up."""
+    started = time.perf_counter()
+    try:
+        module = importlib.import_module("detector.assessment")
+        module.estimator()
+        importlib.import_module("detector.rules").load_policy()
+    except Exception:
+        logging.getLogger("scalewatch.worker").warning(
+            "worker: the detector could not be loaded ahead of the first job", exc_info=True
+        )
+        return None
+    return time.perf_counter() - started
 
 
 def _checked_row(index: int, row: Any) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from detector.errors import RecordingError
 from detector.passes import Pass as RecordedPass
 from detector.recording import pass_from_json, read_pass
 from service import jobs, webhooks
-from service.assessor import AssessmentFailed, assess
+from service.assessor import AssessmentFailed, assess, warm_up
 from service.db import make_engine, make_sessionmaker
 from service.models import Pass
 from service.settings import Settings
@@ -95,6 +95,9 @@ class Worker:
             target=self.deliver, args=(stop,), name="scalewatch-webhooks", daemon=True
         )
         sender.start()
+        took = warm_up()
+        if took is not None:
+            log.info("worker %s ready (detector and library loaded in %.1f s)", self.name, took)
         try:
             self._jobs(stop)
         finally:

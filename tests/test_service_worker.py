@@ -250,3 +250,29 @@ def test_serve_demo_ingests_the_demo_passes_once_and_they_are_assessed(tmp_path:
     finally:
         server.stop()
     assert "demo passes queued" in server.log_text()
+
+
+def test_warm_up_loads_the_library_before_the_first_job() -> None:
+    """A worker loads the detector, its library and the policy when it starts (assessor.warm_up),
+    so that the first pass it takes costs no more than the next."""
+    import detector.assessment as assessment
+
+    from service.assessor import warm_up
+
+    took = warm_up()
+    assert took is not None and took >= 0.0
+    loaded = (
+        assessment._default_estimator.cache_info().currsize
+        + assessment._estimator_for.cache_info().currsize
+    )
+    assert loaded >= 1
+
+
+def test_warm_up_of_a_missing_library_is_logged_not_fatal(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    from service.assessor import warm_up
+
+    monkeypatch.setenv("SCALEWATCH_LIBRARY", str(tmp_path / "no-such-library"))
+    assert warm_up() is None
+    assert "could not be loaded ahead of the first job" in caplog.text
