@@ -192,9 +192,10 @@ def test_the_page_and_the_plotting_library_are_served_from_the_package(dash: Das
     page = dash.server.get("/")
     assert page.status == 200 and page.headers["content-type"].startswith("text/html")
     html = page.body.decode()
-    assert "/dashboard/app.js" in html and "/dashboard/vendor/uPlot.min.css" in html
+    assert "/dashboard/app.js" in html and "/dashboard/app.css" in html
     script = dash.server.get("/dashboard/app.js").body.decode()
-    assert '"/dashboard/vendor/uPlot.iife.min.js"' in script, "the plots' library, loaded on use"
+    for lazy in ("/dashboard/vendor/uPlot.iife.min.js", "/dashboard/vendor/uPlot.min.css"):
+        assert f'"{lazy}"' in script and lazy not in html, "the plots' library, loaded on use"
     assert "http://" not in html and "https://" not in html, "nothing loaded from elsewhere"
     csp = page.headers["content-security-policy"]
     assert "default-src 'self'" in csp and "connect-src 'self'" in csp

@@ -516,11 +516,13 @@
   }
 
   // --- wheel view -----------------------------------------------------------------------------
-  /** uPlot (vendor/), loaded the first time a plot is drawn: the overview does without it. */
+  /** uPlot (vendor/), script and stylesheet, loaded the first time a plot is drawn: the
+   *  overview does without it, and nothing of it blocks the first paint. */
   function plotting() {
     if (window.uPlot) return Promise.resolve(window.uPlot);
     if (!plotting.loading)
       plotting.loading = new Promise((resolve, reject) => {
+        document.head.append(h("link", { rel: "stylesheet", href: "/dashboard/vendor/uPlot.min.css" }));
         const script = h("script", { src: "/dashboard/vendor/uPlot.iife.min.js" });
         script.onload = () => resolve(window.uPlot);
         script.onerror = () => reject(new Error("the plotting library did not load"));
