@@ -645,17 +645,21 @@ class Estimator:
         pb, kb = sensor(ib_p)
         ok = (ka >= 0) & (ka < n_k) & (kb >= 0) & (kb < n_k)
         ka, kb = np.clip(ka, 0, n_k - 1), np.clip(kb, 0, n_k - 1)
-        wp32 = wp.astype(np.float32)[None, None, :, :, None]
-        rows = (1 - wp32) * dyn[:, :, pa, ka, :] + wp32 * dyn[:, :, pb, kb, :]  # (c, r, g, J, S)
         xi = xi0s[:, None] + v * t[None, :]  # (g, N)
         ia = np.clip(np.searchsorted(model.xi, xi, side="right") - 1, 0, len(model.xi) - 2)
         wx = np.clip((xi - model.xi[ia]) / model.dxi, 0.0, 1.0).astype(np.float32)
         inside = (xi >= model.xi[0]) & (xi <= model.xi[-1])
-        gg = np.arange(len(xi0s))[:, None, None]
-        jj = np.arange(rows.shape[3])[None, :, None]
-        ii = ia[:, None, :]
-        wxb = wx[:, None, :]
-        pred = (1 - wxb) * rows[:, :, gg, jj, ii] + wxb * rows[:, :, gg, jj, ii + 1]
+        # bilinear in (position, ξ), gathered straight from the flattened (p, K, S) axes
+        n_c, n_r, _, _, n_x = dyn.shape
+        flat = np.ascontiguousarray(dyn, dtype=np.float32).reshape(n_c * n_r, -1)
+        wp32 = wp.astype(np.float32)[:, :, None]  # (g, J, 1)
+        wxb = wx[:, None, :]  # (g, 1, N)
+        pred = np.zeros((n_c * n_r, *wp.shape, n_s), dtype=np.float32)
+        for pi, ki, wpart in ((pa, ka, 1 - wp32), (pb, kb, wp32)):
+            base = ((pi * n_k + ki) * n_x)[:, :, None] + ia[:, None, :]  # (g, J, N)
+            for off, wpx in ((0, (1 - wxb) * wpart), (1, wxb * wpart)):
+                pred += np.take(flat, base + off, axis=1) * wpx[None]
+        pred = pred.reshape(n_c, n_r, *pred.shape[1:])  # (c, r, g, J, N)
         present = np.any(measured != 0.0, axis=0)  # samples inside the recording
         valid = ok[:, :, None] & inside[:, None, :] & present[None, None, :]
         pred *= valid[None, None]
@@ -685,8 +689,10 @@ class Estimator:
         mix = hyp.mix.astype(np.float32)
         ll = np.empty((len(hyp.kind), pred.shape[1], len(keep)))
         chunk = max(1, int(4e6 // max(1, sub[0].size)))
+        flat_sub = np.ascontiguousarray(sub).reshape(sub.shape[0], -1)
         for lo in range(0, len(hyp.kind), chunk):
-            fine = np.einsum("hc,crgjn->hrgjn", mix[lo : lo + chunk], sub)
+            # a matrix product (BLAS) of the mixing rows with the native curves
+            fine = (mix[lo : lo + chunk] @ flat_sub).reshape(-1, *sub.shape[1:])
             ll[lo : lo + chunk] = loglik(fine, keep)
         # the fit's own quality: where the best match misses by more than the noise model
         # allows (reduced chi-square above 1), every variance is scaled up by it (Birge ratio)
