@@ -496,7 +496,10 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         drift_limit_n_per_s=cfg.drift_limit_n_per_s,
         low_response=cfg.low_response,
     )
-    working = np.array([c.used and "noisy" not in c.flags for c in channels])
+    # impacts are seen by the channels that behave like the library's track: not a noisy one,
+    # nor a low-response one (a voided or hanging sleeper's pad rings on its own; its strike
+    # response is not the library's, and its neighbours see the strike)
+    working = np.array([c.used and not {"noisy", "low_response"} & set(c.flags) for c in channels])
 
     # 3. identity
     n_ax = len(fit.offsets_m)
@@ -661,8 +664,11 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
                     f"{circumference[k]:.2f} m"
                 )
             wheel_own = [x for x in own if not x.track_defect]
+            # an impact too few sensors saw says nothing of the defect's size; the wheel is
+            # still judged by another strike of its revolution that enough sensors saw
+            seen_well = any(x.observable for x in wheel_own)
             for x in wheel_own:
-                if not x.observable:
+                if not x.observable and not seen_well:
                     reasons.append(
                         f"impact at t = {x.time_s:.4f} s (bay {x.bay}) seen by only "
                         f"{x.sensors_seeing} working sensor(s)"

@@ -132,7 +132,9 @@ def assess_wheel(
     vtype = _vehicle_type(wheel, vehicle_type)
     blocking = [r for r in wheel.reasons if _PENDING not in r]
     covered = wheel.covered_m >= wheel.circumference_m
-    observable = all(i.observable for i in wheel.wheel_impacts)
+    # judged by the strikes enough sensors saw (the estimate matches only those)
+    impacts_ = wheel.wheel_impacts
+    observable = not impacts_ or any(i.observable for i in impacts_)
     estimate: WheelEstimate | None = None
     if covered and observable:
         estimate = est.estimate(wheel, analysis)
