@@ -1,6 +1,7 @@
 """Detection rate of the pass analysis on virtual-station passes (issue 8's second figure).
 
     python benchmarks/bench_detection.py [--passes N] [--workers W] [--heights 0.1,0.2,...]
+                                         [--cache DIR]   # keep and reuse the passes
 
 For each speed band and scale height, ``--passes`` passes of one loaded freight wagon are
 synthesised (simulator.station, the station's default sensors: 0.2 kN noise, 1 % gain error,
@@ -26,11 +27,14 @@ import math
 import multiprocessing as mp
 import os
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from detector import analyse
+from detector.passes import Pass
+from detector.recording import read_pass, write_pass
 from service.synth_cli import to_pass
 from simulator.scenario import Scenario, parse_scenario
 from simulator.station import synthesise
@@ -78,12 +82,29 @@ def rough_pass(speed_kmh: float, seed: int) -> Scenario:
     )
 
 
+CACHE: Path | None = None
+"""Where synthesised passes are kept (``--cache``): the analysis can be re-run on the same
+passes without the simulator (a pass is a pure function of its scenario and the code)."""
+
+
+def _synthesised(kind: str, speed: float, height: float, seed: int) -> Pass:
+    scenario = rough_pass(speed, seed) if kind == "rough" else scale_pass(speed, height, seed)
+    path = None
+    if CACHE is not None:
+        path = CACHE / f"{scenario.name}-{seed}.mcap"
+        if path.exists():
+            return read_pass(path)
+    p = to_pass(synthesise(scenario, workers=1))
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_pass(p, path)  # atomic: a cached pass is whole or absent
+    return p
+
+
 def run_one(item: tuple[str, int, float, float, int]) -> dict[str, Any]:
     kind, band, speed, height, seed = item
     started = time.process_time()
-    scenario = rough_pass(speed, seed) if kind == "rough" else scale_pass(speed, height, seed)
-    result = synthesise(scenario, workers=1)
-    a = analyse(to_pass(result))
+    a = analyse(_synthesised(kind, speed, height, seed))
     hits, alarms = [], 0
     for w in a.wheels:
         scaled = (w.axle, w.side) in SCALED and kind == "scale"
@@ -109,7 +130,15 @@ def main() -> None:
         "--heights", default=",".join(str(h) for h in HEIGHTS_MM), help="scale heights [mm]"
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        default=None,
+        help="keep the synthesised passes here and reuse them (e.g. ~/.cache/scalewatch/detection)",
+    )
     args = parser.parse_args()
+    global CACHE
+    CACHE = args.cache.expanduser() if args.cache else None
     heights = tuple(float(h) for h in args.heights.split(","))
     rng = np.random.default_rng(args.seed)
     items: list[tuple[str, int, float, float, int]] = []
