@@ -72,7 +72,8 @@ class EstimateConfig:
     """Prior probability of a flat; the rest is a scale, uniform in height and length."""
     unclassified_residual: float = 0.55
     """A wheel with an impact whose best match leaves a relative residual (RMS of measured −
-    match over RMS of measured) above this is ``unclassified``: nothing in the library fits."""
+    match, less the noise floor's share, over RMS of measured) above this is
+    ``unclassified``: nothing in the library fits."""
     detection_spread: float = 0.2
     """Relative spread of a predicted strike's dynamic pad force against the detection
     threshold (the probability that a hypothesis would have been missed)."""
@@ -711,7 +712,10 @@ class Estimator:
         mask = valid[gi]
         num = float((((measured - best) * mask) ** 2).sum())
         den = float(((measured * mask) ** 2).sum())
-        residual = math.sqrt(num / den) if den > 0 else 1.0
+        # the misfit beyond what the station's own noise floor explains (a perfect match
+        # still leaves the noise): sensor noise must not make a good match "unclassified"
+        noise = float(mask.sum()) * (floor_kn / ratio) ** 2
+        residual = math.sqrt(max(num - noise, 0.0) / den) if den > 0 else 1.0
         match = Match(
             kind=hyp.kind[hi],
             height_mm=float(hyp.height[hi]),
