@@ -208,12 +208,13 @@ def bench_assessment(args: argparse.Namespace) -> None:
             f"  synthesis {synth_s:.0f} s for {len(passes)} passes; the 10-pass set would take "
             f"about {synth_s / max(1, len(passes)) * 10:.0f} s (extrapolated)"
         )
-    wheels, assess_s, n_wheels = [], 0.0, 0
+    wheels, assess_s, assess_cpu, n_wheels = [], 0.0, 0.0, 0
     for path in passes:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         a = analyse(read_pass(path))
         rows = assess_analysis(a, library=est)
         assess_s += time.perf_counter() - t0
+        assess_cpu += time.process_time() - c0
         n_wheels += len(rows)
         wheels += pair(rows, json.loads(path.with_suffix(".json").read_text()))
     subset = "" if args.passes >= 10 else f" (a subset: {args.passes} of the 10 passes)"
@@ -221,7 +222,10 @@ def bench_assessment(args: argparse.Namespace) -> None:
     s = score(wheels)
     for line in s.lines():
         print("  " + line)
-    print(f"  wheels per second (analysis + estimate + rules): {n_wheels / assess_s:.1f}")
+    print(
+        f"  wheels per second (analysis + estimate + rules): {n_wheels / assess_s:.1f} "
+        f"(wall), {n_wheels / assess_cpu:.1f} (CPU)"
+    )
     print("  goals: MAE ≤ 0.15 mm, coverage 85–95 %, verdict accuracy ≥ 97 %, false alarms ≤ 1 %,")
     print("         watch on healthy ≤ 3 %, a 60-axle pass assessed in ≤ 2 s")
     for miss in s.misses:
@@ -262,11 +266,11 @@ def main() -> None:
         DEFAULT_LIBRARY if (DEFAULT_LIBRARY / "manifest.json").exists() else TEST_LIBRARY
     )
     est = estimator(library)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     assess_analysis(analyse(p), library=est)
     print(
-        f"  assessed (analysis + estimate + rules) in {time.perf_counter() - t0:.2f} s "
-        "(no impacts in this quasi-static pass; goal ≤ 2 s)"
+        f"  assessed (analysis + estimate + rules) in {time.perf_counter() - t0:.2f} s, "
+        f"CPU {time.process_time() - c0:.2f} s (no impacts in this quasi-static pass; goal ≤ 2 s)"
     )
     bench_assessment(args)
 
