@@ -256,7 +256,6 @@ def test_warm_up_loads_the_library_before_the_first_job() -> None:
     """A worker loads the detector, its library and the policy when it starts (assessor.warm_up),
     so that the first pass it takes costs no more than the next."""
     import detector.assessment as assessment
-
     from service.assessor import warm_up
 
     took = warm_up()
