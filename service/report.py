@@ -150,7 +150,7 @@ class StateProbe:
     column of the state is in them). Reports themselves are built from :func:`report_state`.
     """
 
-    def __init__(self, url: str, pool_size: int = 4, max_overflow: int = 16) -> None:
+    def __init__(self, url: str, pool_size: int = 16, max_overflow: int = 4) -> None:
         self.engine = make_engine(
             url, isolation_level="AUTOCOMMIT", pool_size=pool_size, max_overflow=max_overflow
         )

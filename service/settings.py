@@ -40,7 +40,9 @@ class Settings(BaseSettings):
         description="run the job worker inside `scalewatch serve`; empty: yes on SQLite, "
         "no on PostgreSQL (run `scalewatch worker` there)",
     )
-    worker_poll_s: float = Field(1.0, gt=0, description="how often an idle worker looks for jobs")
+    worker_poll_s: float = Field(
+        0.25, gt=0, description="how often an idle worker looks for jobs (one indexed select)"
+    )
     job_lease_s: float = Field(
         60.0,
         gt=0,
