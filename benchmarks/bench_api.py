@@ -206,16 +206,20 @@ def bench(kind: str, url: str, duration_s: float, concurrency: int, workers: int
             write_pass(synthetic_pass(), big)
             data = big.read_bytes()
             sessions = make_sessionmaker(make_engine(server.env["SCALEWATCH_DATABASE_URL"]))
+            worker = None
             try:
                 import detector.assessment  # noqa: F401
 
                 # a running worker, as in service: started and warmed up before the train comes
                 worker, ready_s = _start_worker(server.env)
-                started = time.perf_counter()
-                answer = server.upload(data, key)
-                upload_s = time.perf_counter() - started
-                assert answer.status == 202, answer.body
-                accepted = answer.json()
+            except ImportError:
+                pass
+            started = time.perf_counter()
+            answer = server.upload(data, key)
+            upload_s = time.perf_counter() - started
+            assert answer.status == 202, answer.body
+            accepted = answer.json()
+            if worker is not None:
                 while server.get(accepted["url"], key).json()["status"] not in (
                     "processed",
                     "failed",
@@ -224,12 +228,7 @@ def bench(kind: str, url: str, duration_s: float, concurrency: int, workers: int
                 worker.terminate()
                 worker.wait(timeout=30)
                 how = f"assessed by a running worker (its start and warm-up: {ready_s:.1f} s)"
-            except ImportError:
-                started = time.perf_counter()
-                answer = server.upload(data, key)
-                upload_s = time.perf_counter() - started
-                assert answer.status == 202, answer.body
-                accepted = answer.json()
+            else:
                 rows = [
                     wheel(a % 4 + 1, s, "exceeds" if a == 5 else "ok", 0.1, vehicle=a // 4 + 1)
                     for a in range(60)

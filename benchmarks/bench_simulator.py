@@ -106,9 +106,10 @@ def main() -> None:
     )
     args = parser.parse_args()
 
-    # compile (or load from numba's cache) outside the timed run
-    warm = Simulation.build(paper_case(impact_time=0.002, duration=0.001))
-    warm.run()
+    # compile (or load from numba's cache) outside the timed runs, both paths
+    warm_case = paper_case(impact_time=0.002, duration=0.001)
+    Simulation.build(warm_case).run()
+    FastSimulation.build_fast(warm_case).run()
     if args.effects:
         effects(args.dt)
         return
@@ -119,15 +120,17 @@ def main() -> None:
         n_sleepers=args.sleepers,
         dt=args.dt,
     )
-    if args.fast_only:
-        FastSimulation.build_fast(case).run()  # compile outside the timed runs
-        for dt in (args.dt, FAST_DT):
-            fast_path(
-                case.model_copy(update={"solver": case.solver.model_copy(update={"dt": dt})}),
-                None,
-            )
-        wagon(FAST_DT, fast_path=True)
-        return
+    full_peaks = None if args.fast_only else full_model(case, args)
+    for dt in (args.dt, FAST_DT):
+        fast_path(
+            case.model_copy(update={"solver": case.solver.model_copy(update={"dt": dt})}),
+            full_peaks,
+        )
+    wagon(FAST_DT, fast_path=True)
+
+
+def full_model(case: Case, args: argparse.Namespace) -> tuple[float, float]:
+    """The paper case on the full model, then the wagon on it; its peak F_N and pad force."""
     started = time.perf_counter()
     sim = Simulation.build(case)
     built = time.perf_counter()
@@ -147,14 +150,8 @@ def main() -> None:
     print(f"peak memory (max RSS): {rss_mib:.0f} MiB")
     print(f"peak contact force: {result.peaks['normal_force'] / 1e3:.1f} kN")
     print(f"peak pad force: {result.peaks['pad_force'] / 1e3:.1f} kN")
-    full_peaks = (result.peaks["normal_force"], result.peaks["pad_force"])
     wagon(args.dt)
-    for dt in (args.dt, FAST_DT):
-        fast_path(
-            case.model_copy(update={"solver": case.solver.model_copy(update={"dt": dt})}),
-            full_peaks,
-        )
-    wagon(FAST_DT, fast_path=True)
+    return result.peaks["normal_force"], result.peaks["pad_force"]
 
 
 def fast_path(case: Case, full_peaks: tuple[float, float] | None) -> None:

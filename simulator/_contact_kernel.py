@@ -329,114 +329,22 @@ def evaluate_contact_into(
                 l11 += cc * n1 * n1
                 l12 += cc * n1 * n2
                 l22 += cc * n2 * n2
-        c_lo = min(col[p0], col[p0 + 2])
+        k0_, k1_, k2_ = (k00, k01, k02), (k01, k11, k12), (k02, k12, k22)  # rows of K
+        l0_, l1_, l2_ = (l00, l01, l02), (l01, l11, l12), (l02, l12, l22)  # rows of the damping
         if col[p0] == col[p0 + 2]:
             # the element lies on one rail element: every point has the same rail columns
-            _assemble_node(
-                p0,
-                f0,
-                k00,
-                k01,
-                k02,
-                l00,
-                l01,
-                l02,
-                p0,
-                c_lo,
-                herm,
-                dgphi,
-                d2gphi,
-                dddot_dphi,
-                rho,
-                mu_pt,
-                dmu_pt,
-                speed,
-                omega,
-                c_v,
-                q_out,
-                jac,
-            )
-            _assemble_node(
-                p0 + 1,
-                f1,
-                k01,
-                k11,
-                k12,
-                l01,
-                l11,
-                l12,
-                p0,
-                c_lo,
-                herm,
-                dgphi,
-                d2gphi,
-                dddot_dphi,
-                rho,
-                mu_pt,
-                dmu_pt,
-                speed,
-                omega,
-                c_v,
-                q_out,
-                jac,
-            )
-            _assemble_node(
-                p0 + 2,
-                f2,
-                k02,
-                k12,
-                k22,
-                l02,
-                l12,
-                l22,
-                p0,
-                c_lo,
-                herm,
-                dgphi,
-                d2gphi,
-                dddot_dphi,
-                rho,
-                mu_pt,
-                dmu_pt,
-                speed,
-                omega,
-                c_v,
-                q_out,
-                jac,
-            )
+            c = col[p0]
+            _assemble_node(p0, f0, k0_, l0_, p0, c, herm, dgphi, d2gphi, dddot_dphi, rho,
+                           mu_pt, dmu_pt, omega, c_v, q_out, jac)  # fmt: skip
+            _assemble_node(p0 + 1, f1, k1_, l1_, p0, c, herm, dgphi, d2gphi, dddot_dphi, rho,
+                           mu_pt, dmu_pt, omega, c_v, q_out, jac)  # fmt: skip
+            _assemble_node(p0 + 2, f2, k2_, l2_, p0, c, herm, dgphi, d2gphi, dddot_dphi, rho,
+                           mu_pt, dmu_pt, omega, c_v, q_out, jac)  # fmt: skip
         else:
-            _assemble_straddling(
-                p0,
-                f0,
-                f1,
-                f2,
-                k00,
-                k01,
-                k02,
-                k11,
-                k12,
-                k22,
-                l00,
-                l01,
-                l02,
-                l11,
-                l12,
-                l22,
-                col,
-                herm,
-                dgphi,
-                d2gphi,
-                dddot_dphi,
-                rho,
-                mu_pt,
-                dmu_pt,
-                omega,
-                c_v,
-                q_out,
-                jac,
-            )
-        for pa in range(p0, p0 + 3):
-            fa = f0 if pa == p0 else (f1 if pa == p0 + 1 else f2)
+            _assemble_straddling(p0, f0, f1, f2, k0_, k1_, k2_, l0_, l1_, l2_, col, herm, dgphi,
+                                 d2gphi, dddot_dphi, rho, mu_pt, dmu_pt, omega, c_v, q_out,
+                                 jac)  # fmt: skip
+        for pa, fa in ((p0, f0), (p0 + 1, f1), (p0 + 2, f2)):
             totals[0] += fa
             totals[1] += mu_pt[pa] * fa
             totals[2] += fa * (speed - omega * rho[pa])
@@ -449,12 +357,8 @@ def evaluate_contact_into(
 def _assemble_node(
     pa: int,
     fa: float,
-    ka0: float,
-    ka1: float,
-    ka2: float,
-    la0: float,
-    la1: float,
-    la2: float,
+    k_row: tuple[float, float, float],
+    l_row: tuple[float, float, float],
     p0: int,
     c: int,
     herm: np.ndarray,
@@ -464,14 +368,14 @@ def _assemble_node(
     rho: np.ndarray,
     mu_pt: np.ndarray,
     dmu_pt: np.ndarray,
-    speed: float,
     omega: float,
     c_v: float,
     q_out: np.ndarray,
     jac: np.ndarray,
 ) -> None:
     """Node ``pa``'s generalised forces and tangent, for an element whose three points all
-    lie on the rail element of columns c … c + 3 (the common case).
+    lie on the rail element of columns c … c + 3 (the common case); ``k_row``, ``l_row``: the
+    node's rows of the element's stiffness and damping matrices.
 
     With B_b = [1, ∂g/∂φ, −H_b] the point's row of ∂δ/∂q_S, the node's force derivative is
     dF_a = Σ_b k_ab·B_b (+ l_ab·∂δ̇/∂φ in the φ column); Q = −Bᵀ F plus friction on φ, so
@@ -479,6 +383,8 @@ def _assemble_node(
     """
     p1 = p0 + 1
     p2 = p0 + 2
+    ka0, ka1, ka2 = k_row
+    la0, la1, la2 = l_row
     # dF_a over the columns (z1, φ, rail c … c + 3)
     d0 = ka0 + ka1 + ka2
     d1 = (
@@ -534,18 +440,12 @@ def _assemble_straddling(
     f0: float,
     f1: float,
     f2: float,
-    k00: float,
-    k01: float,
-    k02: float,
-    k11: float,
-    k12: float,
-    k22: float,
-    l00: float,
-    l01: float,
-    l02: float,
-    l11: float,
-    l12: float,
-    l22: float,
+    k0: tuple[float, float, float],
+    k1: tuple[float, float, float],
+    k2: tuple[float, float, float],
+    l0: tuple[float, float, float],
+    l1: tuple[float, float, float],
+    l2: tuple[float, float, float],
     col: np.ndarray,
     herm: np.ndarray,
     dgphi: np.ndarray,
@@ -561,13 +461,12 @@ def _assemble_straddling(
 ) -> None:
     """As :func:`_assemble_node` for the three nodes of an element that crosses a rail node
     (its points on two rail elements): the general form over the columns it touches."""
-    kc = np.array([[k00, k01, k02], [k01, k11, k12], [k02, k12, k22]])
-    cl = np.array([[l00, l01, l02], [l01, l11, l12], [l02, l12, l22]])
+    kc = np.array([k0, k1, k2])
+    cl = np.array([l0, l1, l2])
     fnod = (f0, f1, f2)
-    n_s = q_out.shape[0]
     c_lo = min(col[p0], col[p0 + 2])
     c_hi = max(col[p0], col[p0 + 2]) + 4
-    dforce = np.zeros((3, n_s))
+    dforce = np.zeros((3, q_out.shape[0]))
     for a in range(3):
         for b in range(3):
             pb = p0 + b
