@@ -120,6 +120,7 @@ def evaluate_contact_into(
     curvature_table: np.ndarray,
     block_bounds: np.ndarray,
     block: int,
+    merge: int,
     rail_table: np.ndarray,
     rail_step: float,
     rail_le: float,
@@ -144,7 +145,11 @@ def evaluate_contact_into(
 ) -> int:
     """Contact forces on S and their tangent for the iterate (q_s, qdot_s).
 
-    S = [z1, φ, rail DOFs of the nodes from ``first_element`` on]. Fills ``q_out`` (|S|),
+    S = [z1, φ, rail DOFs of the nodes from ``first_element`` on]. ``merge`` > 1: where the
+    wheel is round under the whole line and the rail smooth (no irregularity table), ``merge``
+    consecutive elements are integrated as one quadratic element over their end and middle
+    points (:func:`merged_range`); their forces are then shared out to the elements it covers
+    (:func:`_share_out`, for the pressure record). Fills ``q_out`` (|S|),
     ``jac`` (|S|×|S|, ∂q/∂q_S + c_v·∂q/∂q̇_S), ``element_force`` and ``totals`` =
     (F_N, F_T, Σ F·v_s, Σ F·R). Returns 1 when the contact touches an end of the line, else 0.
     ``work`` (≥ n_points × 14) and ``col`` (≥ n_points) are scratch space, so that a caller
@@ -203,8 +208,12 @@ def evaluate_contact_into(
     j_hi = min(n_pts - 1, int(math.ceil((xi_lim - xi[0]) / step)) + 2)
     e_lo = j_lo // 2
     e_hi = min(n_el - 1, j_hi // 2)
-    p_lo = 2 * e_lo
-    p_hi = 2 * e_hi + 2
+    rough = rail_table.shape[0] > 1
+    st = 1  # points from an element's first point to its middle one
+    if merge > 1 and not live and not rough:
+        st, e_lo, e_hi = merged_range(e_lo, e_hi, n_el, merge)
+    p_lo = 2 * st * e_lo
+    p_hi = 2 * st * e_hi + 2 * st
 
     delta = work[:, 0]
     ddot = work[:, 1]
@@ -217,8 +226,7 @@ def evaluate_contact_into(
     dmu_pt = work[:, 8]
     herm = work[:, 9:13]
     mu_done = work[:, 13]  # friction is evaluated only at the points of touching elements
-    rough = rail_table.shape[0] > 1
-    for j in range(p_lo, p_hi + 1):
+    for j in range(p_lo, p_hi + 1, st):
         x = wheel_x + xi[j]
         e = int(math.floor(x * inv_le))
         # stay inside S even when rounding puts a point at the end of the line on a node
@@ -262,11 +270,14 @@ def evaluate_contact_into(
     edges = np.empty((3, 2))
     at_end = 0
     inv_vmax = chi / v_max
+    length = element_length * st
     for e in range(e_lo, e_hi + 1):
-        p0 = 2 * e
+        p0 = 2 * st * e
+        pm = p0 + st
+        p1 = pm + st
         d0 = delta[p0]
-        dm = delta[p0 + 1]
-        d1 = delta[p0 + 2]
+        dm = delta[pm]
+        d1 = delta[p1]
         if d0 <= 0.0 and dm <= 0.0 and d1 <= 0.0:
             c1 = -3.0 * d0 + 4.0 * dm - d1
             c2 = 2.0 * d0 - 4.0 * dm + 2.0 * d1
@@ -278,9 +289,9 @@ def evaluate_contact_into(
         n_parts = positive_parts(d0, dm, d1, edges)
         if n_parts == 0:
             continue
-        if e == 0 or e == n_el - 1:
+        if e == 0 or st * (e + 1) >= n_el:
             at_end = 1
-        for pa in range(p0, p0 + 3):
+        for pa in (p0, pm, p1):
             if mu_done[pa] == 0.0:
                 mu_pt[pa], dmu_pt[pa] = friction(
                     speed - omega * rho[pa], mu_x0, mu_x, gamma_v, k_s, reg
@@ -289,8 +300,8 @@ def evaluate_contact_into(
         # the element's nodal forces and its (symmetric) stiffness and damping matrices,
         # integrated over the parts where the penetration is positive (3-point Gauss)
         e0 = ddot[p0]
-        em = ddot[p0 + 1]
-        e1 = ddot[p0 + 2]
+        em = ddot[pm]
+        e1 = ddot[p1]
         f0 = f1 = f2 = 0.0
         k00 = k01 = k02 = k11 = k12 = k22 = 0.0
         l00 = l01 = l02 = l11 = l12 = l22 = 0.0
@@ -299,7 +310,7 @@ def evaluate_contact_into(
             span = edges[part, 1] - lo
             for g_i in range(3):
                 sq = lo + span * GAUSS_S[g_i]
-                wq = span * GAUSS_W[g_i] * element_length
+                wq = span * GAUSS_W[g_i] * length
                 n0 = (2.0 * sq - 1.0) * (sq - 1.0)
                 n1 = 4.0 * sq * (1.0 - sq)
                 n2 = sq * (2.0 * sq - 1.0)
@@ -331,26 +342,81 @@ def evaluate_contact_into(
                 l22 += cc * n2 * n2
         k0_, k1_, k2_ = (k00, k01, k02), (k01, k11, k12), (k02, k12, k22)  # rows of K
         l0_, l1_, l2_ = (l00, l01, l02), (l01, l11, l12), (l02, l12, l22)  # rows of the damping
-        if col[p0] == col[p0 + 2]:
+        if col[p0] == col[p1]:
             # the element lies on one rail element: every point has the same rail columns
             c = col[p0]
-            _assemble_node(p0, f0, k0_, l0_, p0, c, herm, dgphi, d2gphi, dddot_dphi, rho,
+            _assemble_node(p0, f0, k0_, l0_, p0, st, c, herm, dgphi, d2gphi, dddot_dphi, rho,
                            mu_pt, dmu_pt, omega, c_v, q_out, jac)  # fmt: skip
-            _assemble_node(p0 + 1, f1, k1_, l1_, p0, c, herm, dgphi, d2gphi, dddot_dphi, rho,
+            _assemble_node(pm, f1, k1_, l1_, p0, st, c, herm, dgphi, d2gphi, dddot_dphi, rho,
                            mu_pt, dmu_pt, omega, c_v, q_out, jac)  # fmt: skip
-            _assemble_node(p0 + 2, f2, k2_, l2_, p0, c, herm, dgphi, d2gphi, dddot_dphi, rho,
+            _assemble_node(p1, f2, k2_, l2_, p0, st, c, herm, dgphi, d2gphi, dddot_dphi, rho,
                            mu_pt, dmu_pt, omega, c_v, q_out, jac)  # fmt: skip
         else:
-            _assemble_straddling(p0, f0, f1, f2, k0_, k1_, k2_, l0_, l1_, l2_, col, herm, dgphi,
-                                 d2gphi, dddot_dphi, rho, mu_pt, dmu_pt, omega, c_v, q_out,
-                                 jac)  # fmt: skip
-        for pa, fa in ((p0, f0), (p0 + 1, f1), (p0 + 2, f2)):
+            _assemble_straddling(p0, st, f0, f1, f2, k0_, k1_, k2_, l0_, l1_, l2_, col, herm,
+                                 dgphi, d2gphi, dddot_dphi, rho, mu_pt, dmu_pt, omega, c_v,
+                                 q_out, jac)  # fmt: skip
+        for pa, fa in ((p0, f0), (pm, f1), (p1, f2)):
             totals[0] += fa
             totals[1] += mu_pt[pa] * fa
             totals[2] += fa * (speed - omega * rho[pa])
             totals[3] += fa * (r_w + dev_pt[pa])
-        element_force[e] += f0 + f1 + f2
+        if st == 1:
+            element_force[e] += f0 + f1 + f2
+        else:
+            _share_out(f0 + f1 + f2, d0, dm, d1, e0, em, e1, inv_vmax, st, element_force[st * e :])
     return at_end
+
+
+@njit(cache=True, fastmath=True)
+def merged_range(e_lo: int, e_hi: int, n_el: int, merge: int) -> tuple[int, int, int]:
+    """(points from an element's first point to its middle one, first and last element) of the
+    merged elements that cover elements ``e_lo`` … ``e_hi``; unmerged (1, e_lo, e_hi) when the
+    merged elements would run past the line's end.
+
+    On a round wheel and a smooth rail the penetration is Hertz's parabolic gap less the rail's
+    Hermite cubic, which a quadratic over a few millimetres follows closely, and the positive
+    part is still integrated exactly: merging costs no accuracy there (simulator.fast.fast_contact).
+    """
+    k_lo = e_lo // merge
+    k_hi = e_hi // merge
+    if (k_hi + 1) * merge > n_el:
+        return 1, e_lo, e_hi
+    return merge, k_lo, k_hi
+
+
+@njit(cache=True, fastmath=True)
+def _share_out(
+    total: float,
+    d0: float,
+    dm: float,
+    d1: float,
+    e0: float,
+    em: float,
+    e1: float,
+    inv_vmax: float,
+    n: int,
+    out: np.ndarray,
+) -> None:
+    """Share a merged element's force ``total`` out to the ``n`` elements it covers, by the
+    damped pressure at each one's middle (for the pressure record: the forces on S and their
+    tangent come from the merged element)."""
+    weights = 0.0
+    best = 0
+    best_d = -1e300
+    for i in range(n):
+        s = (i + 0.5) / n
+        d = (2.0 * s - 1.0) * (s - 1.0) * d0 + 4.0 * s * (1.0 - s) * dm + s * (2.0 * s - 1.0) * d1
+        dd = (2.0 * s - 1.0) * (s - 1.0) * e0 + 4.0 * s * (1.0 - s) * em + s * (2.0 * s - 1.0) * e1
+        out[i] = max(d, 0.0) * max(1.0 + dd * inv_vmax, 0.0)  # the weight, for now
+        weights += out[i]
+        if d > best_d:
+            best_d = d
+            best = i
+    if weights <= 0.0:
+        out[best] = total
+        return
+    for i in range(n):
+        out[i] *= total / weights
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -360,6 +426,7 @@ def _assemble_node(
     k_row: tuple[float, float, float],
     l_row: tuple[float, float, float],
     p0: int,
+    st: int,
     c: int,
     herm: np.ndarray,
     dgphi: np.ndarray,
@@ -373,16 +440,16 @@ def _assemble_node(
     q_out: np.ndarray,
     jac: np.ndarray,
 ) -> None:
-    """Node ``pa``'s generalised forces and tangent, for an element whose three points all
-    lie on the rail element of columns c … c + 3 (the common case); ``k_row``, ``l_row``: the
-    node's rows of the element's stiffness and damping matrices.
+    """Node ``pa``'s generalised forces and tangent, for an element whose three points
+    (p0, p0 + st, p0 + 2·st) all lie on the rail element of columns c … c + 3 (the common case);
+    ``k_row``, ``l_row``: the node's rows of the element's stiffness and damping matrices.
 
     With B_b = [1, ∂g/∂φ, −H_b] the point's row of ∂δ/∂q_S, the node's force derivative is
     dF_a = Σ_b k_ab·B_b (+ l_ab·∂δ̇/∂φ in the φ column); Q = −Bᵀ F plus friction on φ, so
     J = −B_aᵀ dF_a + the friction row.
     """
-    p1 = p0 + 1
-    p2 = p0 + 2
+    p1 = p0 + st
+    p2 = p1 + st
     ka0, ka1, ka2 = k_row
     la0, la1, la2 = l_row
     # dF_a over the columns (z1, φ, rail c … c + 3)
@@ -437,6 +504,7 @@ def _assemble_node(
 @njit(cache=True, fastmath=True)
 def _assemble_straddling(
     p0: int,
+    st: int,
     f0: float,
     f1: float,
     f2: float,
@@ -459,17 +527,18 @@ def _assemble_straddling(
     q_out: np.ndarray,
     jac: np.ndarray,
 ) -> None:
-    """As :func:`_assemble_node` for the three nodes of an element that crosses a rail node
-    (its points on two rail elements): the general form over the columns it touches."""
+    """As :func:`_assemble_node` for the three nodes (p0, p0 + st, p0 + 2·st) of an element
+    that crosses a rail node (its points on two rail elements): the general form over the
+    columns it touches."""
     kc = np.array([k0, k1, k2])
     cl = np.array([l0, l1, l2])
     fnod = (f0, f1, f2)
-    c_lo = min(col[p0], col[p0 + 2])
-    c_hi = max(col[p0], col[p0 + 2]) + 4
+    c_lo = min(col[p0], col[p0 + 2 * st])
+    c_hi = max(col[p0], col[p0 + 2 * st]) + 4
     dforce = np.zeros((3, q_out.shape[0]))
     for a in range(3):
         for b in range(3):
-            pb = p0 + b
+            pb = p0 + b * st
             kab = kc[a, b]
             dforce[a, 0] += kab
             dforce[a, 1] += kab * dgphi[pb] + cl[a, b] * dddot_dphi[pb]
@@ -477,7 +546,7 @@ def _assemble_straddling(
             for k in range(4):
                 dforce[a, cb + k] -= kab * herm[pb, k]
     for a in range(3):
-        pa = p0 + a
+        pa = p0 + a * st
         fa = fnod[a]
         ca = col[pa]
         q_out[0] -= fa

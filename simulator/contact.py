@@ -203,6 +203,7 @@ class LineContact:
             self.profile.curvature_table,
             self.profile.block_bounds,
             self.profile.block,
+            p.round_tread_merge,
             self.rail_table,
             self.rail_step,
             self.rail_element_length,

@@ -49,6 +49,7 @@ FloatArray = NDArray[np.float64]
 
 DEFAULT_CUTOFF_HZ = 3000.0
 CONTACT_ELEMENT_LENGTH = 1.0e-3
+ROUND_TREAD_MERGE = 6  # 6 mm elements where the wheel is round under the line (contact.py)
 CONTACT_ELEMENTS_MIN = 20
 PROGRESS_CHUNKS = 100
 PAD_REACH_BAYS = 15  # pads farther from every wheel carry < 10⁻⁴ of its load: recorded as 0
@@ -58,19 +59,32 @@ class FastPathUnsupported(ValueError):
     """The case uses an effect the fast path does not model (see :func:`refusal`)."""
 
 
-def fast_contact(case: Case, element_length: float | None = CONTACT_ELEMENT_LENGTH) -> Case:
+def fast_contact(
+    case: Case,
+    element_length: float | None = CONTACT_ELEMENT_LENGTH,
+    merge: int = ROUND_TREAD_MERGE,
+) -> Case:
     """``case`` with the fast path's contact line: elements of ``element_length`` (1 mm by
-    default, at least :data:`CONTACT_ELEMENTS_MIN`) instead of Simulator I's 0.1 mm.
+    default, at least :data:`CONTACT_ELEMENTS_MIN`) instead of Simulator I's 0.1 mm, integrated
+    ``merge`` at a time while the wheel is round under the whole line and the rail smooth.
 
     The contact patch of a 100 kN wheel is about 20 mm long, so 1 mm quadratic elements with the
     exact integral of the positive part still resolve it: on the paper's impact they move the
     peak contact force by 0.02 % and the pad forces by 0.05 % (docs/validation.md), at a tenth of
-    the cost of every contact evaluation. ``None`` keeps the case's own discretisation.
+    the cost of every contact evaluation. On a round tread the penetration is Hertz's parabola
+    less the rail's cubic, which 6 mm quadratic elements still follow: merging them there moves
+    the paper case's contact force by at most 0.16 N and its pad forces by 0.014 N over the
+    whole run (10⁻⁶ of them), and takes 30 % off its time, since a defect passes under the line
+    only once a revolution. ``None`` keeps the case's own discretisation.
     """
     if element_length is None:
         return case
     contact = case.contact.model_copy(
-        update={"element_length_max": element_length, "n_elements_min": CONTACT_ELEMENTS_MIN}
+        update={
+            "element_length_max": element_length,
+            "n_elements_min": CONTACT_ELEMENTS_MIN,
+            "round_tread_merge": merge,
+        }
     )
     return case.model_copy(update={"contact": contact})
 
@@ -365,7 +379,7 @@ class _PackedWheels:
             )
         }
         n_w = len(sim.wheels)
-        self.w_int = np.zeros((n_w, 11), dtype=np.int64)
+        self.w_int = np.zeros((n_w, 12), dtype=np.int64)
         self.w_flt = np.zeros((n_w, 4))
         offsets = {"pts": 0, "tab": 0, "bm": 0, "el": 0}
         for i, w in enumerate(sim.wheels):
@@ -384,6 +398,7 @@ class _PackedWheels:
                 prof.block,
                 o["el"],
                 o["el"] + c.n_elements,
+                c.params.round_tread_merge,
             )
             self.w_flt[i] = (sim.wheel_x(0.0, i), w.spec.wheel.r_w, c.k_l, c.element_length)
             o["pts"] += n_pts

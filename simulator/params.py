@@ -337,6 +337,13 @@ class ContactParams(_Model):
     )
     element_length_max: float = _q(1.0e-4, "m", "largest contact element length", gt=0)
     n_elements_min: int = _q(1000, "-", "fewest contact elements over the contact line", ge=10)
+    round_tread_merge: int = _q(
+        1,
+        "-",
+        "contact elements integrated as one where the wheel is round under the whole contact "
+        "line and the rail smooth (1: never); the fast path merges 6",
+        ge=1,
+    )
     mu_x0: float = _q(0.14, "-", "friction coefficient at zero slip", ge=0)
     mu_x: float = _q(0.11, "-", "friction coefficient at large slip", ge=0)
     gamma_v: float = _q(-2.5, "s/m", "decay rate of friction with slip speed", le=0)

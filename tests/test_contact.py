@@ -162,3 +162,90 @@ def test_tangent_matches_finite_differences() -> None:
     minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
     fd = (plus - minus) / 2e-10
     np.testing.assert_allclose(state.jacobian[:, 1], fd, rtol=0.01, atol=1e-3 * np.abs(fd).max())
+
+
+def _deflected_state(
+    sim: Simulation, seed: int = 7
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """A rolling wheel on a randomly deflected, moving rail: the iterate (q, q̇) and c_v."""
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    rng = np.random.default_rng(seed)
+    n = len(geom.dofs)
+    q = np.zeros(n)
+    q[0] = 2e-4
+    q[2::2] = 1e-4 * rng.uniform(0.8, 1.0, (n - 2) // 2)
+    q[3::2] = 1e-5 * rng.uniform(-1, 1, (n - 2) // 2)
+    v = np.zeros(n)
+    v[0], v[1] = 0.05, 11.0 / 0.4955
+    v[2:] = 0.01 * rng.uniform(-1, 1, n - 2)
+    return q, v, 4e5
+
+
+def _fast_line(merge: int, wheel: WheelParams | None = None) -> Simulation:
+    """The fast path's contact line (1 mm elements) with ``merge`` elements on a round tread."""
+    contact = ContactParams(n_elements_min=20, element_length_max=1e-3, round_tread_merge=merge)
+    return _simulation(contact, wheel=wheel, speed=11.0)
+
+
+@pytest.mark.parametrize("delta", [2e-5, 1e-4, 2.5e-4])
+def test_merged_elements_still_reproduce_hertz(delta: float) -> None:
+    """Six 1 mm elements integrated as one on a round wheel: the parabolic gap is still
+    integrated exactly, so F = C_H·δ^1.5 to rounding."""
+    contact = ContactParams(n_elements_min=20, element_length_max=1e-3, round_tread_merge=6)
+    sim = _simulation(contact, speed=1e-9)
+    _, state = _contact_state(sim, delta)
+    assert state.normal_force == pytest.approx(sim.model.c_h * delta**1.5, rel=1e-10)
+    # the pressure record shares the merged elements' forces out: it still adds up
+    assert state.element_force.sum() == pytest.approx(state.normal_force, rel=1e-12)
+
+
+def test_merged_elements_agree_with_fine_ones_on_a_deflected_rail() -> None:
+    """On a round wheel over a deflected, moving rail (the rail's Hermite cubic under the
+    parabola) merged elements give the fine elements' forces within 10⁻⁶ and their tangent
+    within 2·10⁻⁵ (the rail's shape functions, cubic, are followed by the merged quadratic)."""
+    fine, merged = _fast_line(1), _fast_line(6)
+    q, v, c_v = _deflected_state(fine)
+    geom = fine.contact.geometry(fine.wheel_x(0.0))
+    a = fine.contact.evaluate(geom, q, v, c_v)
+    b = merged.contact.evaluate(geom, q, v, c_v)
+    assert a.normal_force > 1e4  # a real contact, not an empty one
+    np.testing.assert_allclose(b.forces, a.forces, rtol=1e-6, atol=1e-6 * a.normal_force)
+    scale = np.abs(a.jacobian).max()
+    np.testing.assert_allclose(b.jacobian, a.jacobian, atol=2e-5 * scale)
+    # the pressure record is coarser, not different in sum or place
+    assert b.element_force.sum() == pytest.approx(a.element_force.sum(), rel=1e-6)
+    centre = np.average(fine.contact.xi_elements, weights=a.element_force)
+    assert np.average(fine.contact.xi_elements, weights=b.element_force) == pytest.approx(
+        centre, abs=0.5e-3
+    )
+
+
+def test_merged_tangent_matches_finite_differences() -> None:
+    sim = _fast_line(6)
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    q, v, c_v = _deflected_state(sim, seed=3)
+    state = sim.contact.evaluate(geom, q, v, c_v)
+    h = 1e-9
+    scale = np.abs(state.jacobian).max()
+    for col in [0, *range(2, len(q))]:
+        dq = np.zeros(len(q))
+        dq[col] = h
+        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
+        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
+        np.testing.assert_allclose(
+            state.jacobian[:, col], (plus - minus) / (2 * h), atol=2e-4 * scale, rtol=2e-3
+        )
+
+
+def test_no_merging_while_a_defect_is_under_the_line() -> None:
+    """A scale anywhere under the contact line switches merging off: the result is the fine
+    elements' own, bit for bit."""
+    wheel = WheelParams(defects=(ScaleDefect(height=1e-3, length=0.1, angle=0.03),))
+    fine, merged = _fast_line(1, wheel), _fast_line(6, wheel)
+    q, v, c_v = _deflected_state(fine)
+    geom = fine.contact.geometry(fine.wheel_x(0.0))
+    a = fine.contact.evaluate(geom, q, v, c_v)
+    b = merged.contact.evaluate(geom, q, v, c_v)
+    np.testing.assert_array_equal(b.forces, a.forces)
+    np.testing.assert_array_equal(b.jacobian, a.jacobian)
+    np.testing.assert_array_equal(b.element_force, a.element_force)
