@@ -164,9 +164,7 @@ def test_tangent_matches_finite_differences() -> None:
     np.testing.assert_allclose(state.jacobian[:, 1], fd, rtol=0.01, atol=1e-3 * np.abs(fd).max())
 
 
-def _deflected_state(
-    sim: Simulation, seed: int = 7
-) -> tuple[np.ndarray, np.ndarray, float]:
+def _deflected_state(sim: Simulation, seed: int = 7) -> tuple[np.ndarray, np.ndarray, float]:
     """A rolling wheel on a randomly deflected, moving rail: the iterate (q, q̇) and c_v."""
     geom = sim.contact.geometry(sim.wheel_x(0.0))
     rng = np.random.default_rng(seed)
