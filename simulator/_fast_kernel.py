@@ -128,11 +128,11 @@ def march(
     ``w_int`` per wheel: z1 DOF, φ DOF, offsets of its contact-line points (lo, hi) in the
     ``*_all`` point arrays, of its profile tables, of its block maxima, the block size, of its
     element forces (lo, hi), and its round-tread merge. ``w_flt`` per wheel: x at t = 0, R_W,
-    k_l, contact element length. ``contact_flt``: V, χ, δ̇_max, μ_X0, μ_X, γ_v, k_s.
-    ``s_int``: [|S|, has previous forces, then per wheel its first element and last node].
-    ``peaks``: per wheel F_N max and its time, then F_T, v_s, |ä| of the leading wheel's four masses. ``stats``: Newton iterations and
-    contact-set changes so far. Pads farther than ``pad_reach`` from every wheel are recorded as
-    0 (the static influence of a wheel has died out there).
+    k_l, contact element length. ``contact_flt``: V, χ, δ̇_max, μ_X0, μ_X, γ_v, k_s. ``s_int``:
+    [|S|, has previous forces, then per wheel its first element and last node]. ``peaks``: per
+    wheel F_N max and its time, then F_T, v_s, |ä| of the leading wheel's four masses.
+    ``stats``: Newton iterations and contact-set changes so far. Pads farther than ``pad_reach``
+    from every wheel are recorded as 0 (the static influence of a wheel has died out there).
     """
     a0, a1, a2, a3, a4, a5 = nm[0], nm[1], nm[2], nm[3], nm[4], nm[5]
     n_v = q_v.shape[0]
