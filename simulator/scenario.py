@@ -399,6 +399,13 @@ class NumericsSpec(_Model):
     dt_s: float = Field(2e-5, gt=0, le=1e-4, description="time step [s]")
     contact_elements: int = Field(100, ge=10, le=2000, description="contact elements")
     element_length_max_mm: float = Field(1.0, gt=0, description="largest contact element [mm]")
+    round_tread_merge: int = Field(
+        6,
+        ge=1,
+        le=20,
+        description="contact elements integrated as one where the wheel is round under the whole "
+        "line and the rail smooth (docs/model.md §8; 1: never)",
+    )
     margin_bays: float = Field(
         3.0, ge=1, le=20, description="bays of dynamic run before and after the zone"
     )

@@ -453,6 +453,7 @@ def plan_jobs(
                 contact=ContactParams(
                     n_elements_min=num.contact_elements,
                     element_length_max=num.element_length_max_mm * 1e-3,
+                    round_tread_merge=num.round_tread_merge,
                 ),
                 axles=tuple(
                     AxleParams(offset=w.behind_m - b0, wheel=wp, vehicle=vp)
