@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +33,8 @@ from simulator.track import TrackLayout, assemble_track, track_layout
 FloatArray = NDArray[np.float64]
 RAIL_SURFACE_FIELDS = {"roughness", "dipped_welds", "rail_bending"}
 ComplexArray = NDArray[np.complex128]
+KEPT_IN_MEMORY = 4  # decompositions a process keeps after loading them (about 25 MB each)
+_IN_MEMORY: OrderedDict[Path, ModalTrack] = OrderedDict()
 
 
 @dataclass(frozen=True)
@@ -81,12 +84,29 @@ class ModalTrack:
         The file is named by a hash of the track's parameters, the cut-off and the source of
         the modules that assemble and reduce the track, so a model change never reuses a stale
         decomposition. ``cache_dir`` defaults to ``$SCALEWATCH_CACHE_DIR`` or
-        ``~/.cache/scalewatch``; writes are atomic (a temporary file, then a rename).
+        ``~/.cache/scalewatch``; writes are atomic (a temporary file, then a rename). The process
+        keeps the last :data:`KEPT_IN_MEMORY` it loaded (read-only), so that the runs of a
+        library build or a station do not read the file again each time.
         """
         root = cache_dir or Path(
             os.environ.get("SCALEWATCH_CACHE_DIR", Path.home() / ".cache" / "scalewatch")
         )
         path = root / "modal" / f"{modal_key(track, cutoff_hz)}.npz"
+        kept = _IN_MEMORY.get(path)
+        if kept is not None and path.exists():
+            _IN_MEMORY.move_to_end(path)
+            return kept
+        modal = cls._load_or_build(path, track, cutoff_hz)
+        for array in (modal.eigenvalues, modal.shapes, modal.residual):
+            array.flags.writeable = False
+        _IN_MEMORY[path] = modal
+        while len(_IN_MEMORY) > KEPT_IN_MEMORY:
+            _IN_MEMORY.popitem(last=False)
+        return modal
+
+    @classmethod
+    def _load_or_build(cls, path: Path, track: TrackParams, cutoff_hz: float) -> ModalTrack:
+        """The decomposition from ``path``, or computed and written there."""
         if path.exists():
             try:
                 with np.load(path) as data:

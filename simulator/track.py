@@ -225,11 +225,12 @@ class _Assembler:
         self.cols: list[IntArray] = []
         self.vals: list[FloatArray] = []
 
-    def block(self, dofs: IntArray, matrix: FloatArray) -> None:
-        rr, cc = np.meshgrid(dofs, dofs, indexing="ij")
-        self.rows.append(rr.ravel())
-        self.cols.append(cc.ravel())
-        self.vals.append(np.asarray(matrix, dtype=float).ravel())
+    def blocks(self, dofs: IntArray, matrix: FloatArray) -> None:
+        """The same element matrix on every row of ``dofs`` (elements × element DOFs)."""
+        n_elements, n = dofs.shape
+        self.rows.append(np.repeat(dofs, n, axis=1).ravel())
+        self.cols.append(np.tile(dofs, (1, n)).ravel())
+        self.vals.append(np.tile(np.asarray(matrix, dtype=float).ravel(), n_elements))
 
     def link(self, a: IntArray, b: IntArray | None, value: float | FloatArray) -> None:
         """Springs or dampers of ``value`` (one, or one per link) between DOFs ``a`` and ``b``
@@ -286,10 +287,9 @@ def assemble_track(
     m, c, k = _Assembler(), _Assembler(), _Assembler()
     le = layout.element_length
     ke, me = rail_element_matrices(track, le)
-    for e in range(len(layout.rail) - 1):
-        dofs = np.concatenate([layout.rail[e], layout.rail[e + 1]])
-        k.block(dofs, ke)
-        m.block(dofs, me)
+    element_dofs = np.concatenate([layout.rail[:-1], layout.rail[1:]], axis=1)
+    k.blocks(element_dofs, ke)
+    m.blocks(element_dofs, me)
     rail_w = layout.rail[layout.sleeper_node, 0]
     pad, ballast = support_factors(track)
     if track.gaps:

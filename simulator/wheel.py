@@ -147,8 +147,12 @@ def scale_deviation(theta: FloatArray, scale: ScaleDefect, r_w: float) -> FloatA
     nodes = np.linspace(-half_angle, half_angle, scale.n_points)
     values = scale_height_profile(r_w * np.sin(nodes), scale, r_w, lam)
     values *= scale.height / quadratic_profile_max(values)
-    local = _wrap(np.asarray(theta) - scale.angle)
-    dev, _ = quadratic_profile(local, nodes, values)
+    local = _wrap(np.asarray(theta, dtype=float) - scale.angle)
+    # zero outside the zone: evaluate the quadratic only on it (a whole revolution's table is
+    # 2^17 angles, the zone a few hundred)
+    zone = (local >= nodes[0]) & (local <= nodes[-1])
+    dev = np.zeros_like(local)
+    dev[zone] = quadratic_profile(local[zone], nodes, values)[0]
     # a quadratic through non-negative nodes can dip a hair below zero between them (~1e-10 m)
     return np.clip(dev, 0.0, None)
 
