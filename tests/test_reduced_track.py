@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simulator import reduced_track
 from simulator.params import Roughness, TrackParams
 from simulator.reduced_track import ModalTrack, full_receptance
 from simulator.track import assemble_track
@@ -75,5 +76,22 @@ def test_a_corrupt_cache_file_is_rebuilt(tmp_path: Path) -> None:
     ModalTrack.cached(TRACK, 3000.0, tmp_path)
     (path,) = (tmp_path / "modal").glob("*.npz")
     path.write_bytes(b"not an npz")
+    reduced_track._IN_MEMORY.clear()  # as a new process finds it
     modal = ModalTrack.cached(TRACK, 3000.0, tmp_path)
     assert modal.n_modes > 50
+    with np.load(path) as data:  # rewritten whole
+        np.testing.assert_array_equal(data["eigenvalues"], modal.eigenvalues)
+
+
+def test_a_loaded_decomposition_is_kept_in_the_process(tmp_path: Path) -> None:
+    """The runs of a library build share one loaded decomposition, read-only; a removed
+    cache file is not trusted from memory."""
+    first = ModalTrack.cached(TRACK, 3000.0, tmp_path)
+    assert ModalTrack.cached(TRACK, 3000.0, tmp_path) is first
+    with pytest.raises(ValueError, match="read-only"):
+        first.shapes[0, 0] = 0.0
+    for path in (tmp_path / "modal").glob("*.npz"):
+        path.unlink()
+    again = ModalTrack.cached(TRACK, 3000.0, tmp_path)
+    assert again is not first and list((tmp_path / "modal").glob("*.npz"))
+    np.testing.assert_array_equal(again.residual, first.residual)
