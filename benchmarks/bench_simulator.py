@@ -2,8 +2,9 @@
 
 The paper case: 40 km/h, 1.7 s, Δt = 5·10⁻⁶ s (340 000 steps), 60 sleepers, on the full
 line-contact model (Simulator I), then on the fast path (:mod:`simulator.fast`) at the same step
-and at its operating step (2·10⁻⁵ s), then a 4-axle wagon on both. ``--duration`` shortens the
-runs for a quick figure.
+and at its operating step (2·10⁻⁵ s), then on the fast path without merging its contact
+elements on round tread (docs/model.md §8), then a 4-axle wagon on both. ``--duration``
+shortens the runs for a quick figure.
 
     python benchmarks/bench_simulator.py [--duration 1.7] [--sleepers 60] [--fast-only]
 
@@ -26,7 +27,7 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from simulator.fast import FastSimulation
+from simulator.fast import ROUND_TREAD_MERGE, FastSimulation, fast_contact
 from simulator.fast_validation import FAST_DT
 from simulator.params import (
     AxleParams,
@@ -126,6 +127,8 @@ def main() -> None:
             case.model_copy(update={"solver": case.solver.model_copy(update={"dt": dt})}),
             full_peaks,
         )
+    # the same path without merging the contact elements on round tread (docs/model.md §8)
+    fast_path(case, full_peaks, merge=1)
     wagon(FAST_DT, fast_path=True)
 
 
@@ -154,10 +157,13 @@ def full_model(case: Case, args: argparse.Namespace) -> tuple[float, float]:
     return result.peaks["normal_force"], result.peaks["pad_force"]
 
 
-def fast_path(case: Case, full_peaks: tuple[float, float] | None) -> None:
-    """The paper case on the fast path: build (modal decomposition, cached) and run."""
+def fast_path(
+    case: Case, full_peaks: tuple[float, float] | None, merge: int = ROUND_TREAD_MERGE
+) -> None:
+    """The paper case on the fast path: build (modal decomposition, cached) and run.
+    ``merge``: contact elements integrated as one on round tread (1: the unmerged path)."""
     started = time.perf_counter()
-    sim = FastSimulation.build_fast(case)
+    sim = FastSimulation.build_fast(fast_contact(case, merge=merge), contact_element_length=None)
     built = time.perf_counter()
     cpu = time.process_time()
     result = sim.run()
@@ -168,8 +174,8 @@ def fast_path(case: Case, full_peaks: tuple[float, float] | None) -> None:
     f_n, pad = result.peaks["normal_force"], result.peaks["pad_force"]
     print(
         f"path: fast (compiled loop, modal track {sim.modal.n_modes} modes below "
-        f"{sim.cutoff_hz:g} Hz, {sim.contact.n_elements} contact elements), one core, "
-        f"dt = {case.solver.dt:g} s"
+        f"{sim.cutoff_hz:g} Hz, {sim.contact.n_elements} contact elements, "
+        f"{_merged(merge)}), one core, dt = {case.solver.dt:g} s"
     )
     print(f"  build time: {built - started:.2f} s (the modal decomposition comes from the cache)")
     print(f"  wall time: {done - built:.2f} s for {steps} steps")
@@ -184,6 +190,10 @@ def fast_path(case: Case, full_peaks: tuple[float, float] | None) -> None:
         f"vs full), peak pad force: {pad / 1e3:.1f} kN "
         f"({100 * (pad / full_peaks[1] - 1):+.3f} %)"
     )
+
+
+def _merged(merge: int) -> str:
+    return "unmerged" if merge == 1 else f"{merge} merged on round tread"
 
 
 def wagon(dt: float, duration: float = 0.2, fast_path: bool = False) -> None:
