@@ -28,10 +28,14 @@ contact line come from the modes (no force acts there). ``benchmarks/bench_simul
 
 from __future__ import annotations
 
+import inspect
 import itertools
+import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +48,7 @@ from simulator.params import Case
 from simulator.reduced_track import ModalTrack
 from simulator.results import Result, ResultRecorder
 from simulator.solver import ConvergenceError, Simulation, contact_union
+from simulator.wheel import WheelProfile
 
 FloatArray = NDArray[np.float64]
 
@@ -113,6 +118,20 @@ class FastSimulation(Simulation):
             raise AssertionError("the modal track's DOFs do not follow the vehicle's")
         return sim
 
+    def sibling(self, case: Case) -> FastSimulation:
+        """The fast simulation of ``case``, a case that differs from this one's only in the
+        wheels' defects: the linear model and the modal track are this one's (they do not
+        depend on the defects), the wheels' profiles and contact lines ``case``'s own."""
+        if _without_defects(case) != _without_defects(self.case):
+            raise ValueError(
+                "a sibling case must differ from the simulation's case only in wheel.defects"
+            )
+        base = Simulation.build(case, model=self.model)
+        sim = type(self)(case=base.case, model=base.model, wheels=base.wheels)
+        sim.modal = self.modal
+        sim.cutoff_hz = self.cutoff_hz
+        return sim
+
     def run(
         self,
         progress: Callable[[float], None] | None = None,
@@ -125,6 +144,19 @@ class FastSimulation(Simulation):
         its sensors' pads, and each recorded pad costs a pass over the modes).
         """
         started = time.perf_counter()
+        state = self.start(record_sleepers)
+        n_steps = state.n_steps
+        chunks = PROGRESS_CHUNKS if progress is not None else 1
+        bounds = np.linspace(0, n_steps, chunks + 1).round().astype(int)
+        for lo, hi in itertools.pairwise(bounds):
+            state.advance(int(lo), int(hi))
+            if progress is not None:
+                progress(hi / n_steps)
+        return self.finish(state, time.perf_counter() - started)
+
+    def start(self, record_sleepers: Sequence[int] | None = None) -> MarchState:
+        """The compiled loop's state at t = 0 (static equilibrium, the contact set, empty
+        recorders): :meth:`MarchState.advance` steps it, :meth:`finish` makes the result."""
         case, model, modal = self.case, self.model, self.modal
         sol = case.solver
         h = sol.dt
@@ -230,121 +262,226 @@ class FastSimulation(Simulation):
         peaks[2 * n_w] = abs(states[0].friction_force)
         peaks[2 * n_w + 1] = abs(states[0].slip_speed)
         pressure_at_peak = states[0].element_force / lead.element_length
-        totals = np.zeros((n_w, 4))
-        stats = np.zeros(2, dtype=np.int64)
-        q_v, v_v, a_v = q[veh].copy(), v[veh].copy(), a[veh].copy()
-        s_idx = np.zeros((n_w, max_sw), dtype=np.int64)
-        s_nw = np.zeros(n_w, dtype=np.int64)
-        s_flex = np.zeros((max_s, max_s))
-        s_scale = np.ones(max_s)
-        nm_arr = np.array([nm.a0, nm.a1, nm.a2, nm.a3, nm.a4, nm.a5])
-        rail_table = np.ascontiguousarray(lead.rail_table, dtype=np.float64)
+        args: dict[str, Any] = {
+            "h": h,
+            "nm": np.array([nm.a0, nm.a1, nm.a2, nm.a3, nm.a4, nm.a5]),
+            "tol": sol.tolerance,
+            "max_iter": sol.max_iterations,
+            "m_v": m_v,
+            "c_v": c_v,
+            "a_inv": a_inv,
+            "f_v": model.gravity[veh].copy(),
+            "q_v": q[veh].copy(),
+            "v_v": v[veh].copy(),
+            "a_v": a[veh].copy(),
+            "w_int": packed.w_int,
+            "w_flt": packed.w_flt,
+            "xi_all": packed.xi,
+            "cos_all": packed.cos_alpha,
+            "tan_all": packed.tan_alpha,
+            "tpos_all": packed.table_pos,
+            "tab_all": packed.table,
+            "slope_all": packed.slope,
+            "curv_all": packed.curvature,
+            "bounds_all": packed.block_bounds,
+            "elf_all": packed.element_force,
+            "contact_flt": contact_flt,
+            "reg": reg,
+            "rail_table": np.ascontiguousarray(lead.rail_table, dtype=np.float64),
+            "rail_step": float(lead.rail_step),
+            "rail_le": float(le),
+            "rail_phi": float(lead.rail_phi),
+            "rail_nodes": np.ascontiguousarray(layout.rail),
+            "weight_z": weight,
+            "lam": lam,
+            "decay": decay,
+            "hold_old": hold_old,
+            "hold_new": hold_new,
+            "phi": phi,
+            "residual": residual,
+            "z": z,
+            "g_now": g_now,
+            "s_int": s_int,
+            "s_dof": s_dof,
+            "s_idx": np.zeros((n_w, max_sw), dtype=np.int64),
+            "s_nw": np.zeros(n_w, dtype=np.int64),
+            "s_flex": np.zeros((max_s, max_s)),
+            "s_scale": np.ones(max_s),
+            "s_force": s_force,
+            "s_force_prev": s_force_prev,
+            "s_force_prev2": s_force_prev2,
+            "s_q": s_q,
+            "s_v": s_v,
+            "s_a": s_a,
+            "every": every,
+            "pressure_every": pressure_every,
+            "pad_z": pad_z,
+            "pad_g": pad_g,
+            "pad_rk": pad_rk,
+            "pad_rc": pad_rc,
+            "sleeper_x": _recorded_sleeper_x(model.layout.sleeper_x, record_sleepers),
+            "pad_reach": PAD_REACH_BAYS * case.track.l_sl,
+            "rec_wheel": rec_wheel,
+            "rec_q": rec_q,
+            "rec_v": rec_v,
+            "rec_a": rec_a,
+            "rec_pad": rec_pad,
+            "rec_n": rec_n,
+            "pressure": pressure,
+            "pressure_n": pressure_n,
+            "peaks": peaks,
+            "pressure_at_peak": pressure_at_peak,
+            "totals": np.zeros((n_w, 4)),
+            "stats": np.zeros(2, dtype=np.int64),
+        }
+        return MarchState(args=args, n_steps=n_steps, max_iterations=sol.max_iterations)
 
-        chunks = PROGRESS_CHUNKS if progress is not None else 1
-        bounds = np.linspace(0, n_steps, chunks + 1).round().astype(int)
-        for lo, hi in itertools.pairwise(bounds):
-            status = kernel.march(
-                int(lo),
-                int(hi),
-                h,
-                nm_arr,
-                sol.tolerance,
-                sol.max_iterations,
-                m_v,
-                c_v,
-                a_inv,
-                model.gravity[veh].copy(),
-                q_v,
-                v_v,
-                a_v,
-                packed.w_int,
-                packed.w_flt,
-                packed.xi,
-                packed.cos_alpha,
-                packed.tan_alpha,
-                packed.table_pos,
-                packed.table,
-                packed.slope,
-                packed.curvature,
-                packed.block_bounds,
-                packed.element_force,
-                contact_flt,
-                reg,
-                rail_table,
-                float(lead.rail_step),
-                float(le),
-                float(lead.rail_phi),
-                np.ascontiguousarray(layout.rail),
-                weight,
-                lam,
-                decay,
-                hold_old,
-                hold_new,
-                phi,
-                residual,
-                z,
-                g_now,
-                s_int,
-                s_dof,
-                s_idx,
-                s_nw,
-                s_flex,
-                s_scale,
-                s_force,
-                s_force_prev,
-                s_force_prev2,
-                s_q,
-                s_v,
-                s_a,
-                every,
-                pressure_every,
-                pad_z,
-                pad_g,
-                pad_rk,
-                pad_rc,
-                _recorded_sleeper_x(model.layout.sleeper_x, record_sleepers),
-                PAD_REACH_BAYS * case.track.l_sl,
-                rec_wheel,
-                rec_q,
-                rec_v,
-                rec_a,
-                rec_pad,
-                rec_n,
-                pressure,
-                pressure_n,
-                peaks,
-                pressure_at_peak,
-                totals,
-                stats,
-            )
-            if status == kernel.WINDOW_END:
-                raise ContactWindowError(
-                    "a contact reached the end of its contact line or of the modelled rail: "
-                    "lengthen contact.contact_length or add sleepers"
-                )
-            if status == kernel.NO_CONVERGENCE:
-                raise ConvergenceError(
-                    f"Newton–Raphson did not converge in {sol.max_iterations} iterations "
-                    f"before t = {hi * h:.6f} s; try a smaller dt"
-                )
-            if progress is not None:
-                progress(hi / n_steps)
-        wall = time.perf_counter() - started
-        _fill(recorder, self, rec_wheel, rec_q, rec_v, rec_a, rec_pad, int(rec_n[0]), every, h)
-        recorder.pressure = pressure[: int(pressure_n[0])].astype(np.float32)
-        recorder.pressure_time = np.arange(int(pressure_n[0])) * pressure_every * h
-        recorder.n_pr = int(pressure_n[0])
-        recorder.pressure_at_peak = pressure_at_peak
-        _fill_peaks(recorder, self, peaks, rec_pad, int(rec_n[0]), every, h)
+    def finish(self, state: MarchState, wall: float) -> Result:
+        """The result of a finished march of this simulation's case (``wall``: its time)."""
+        if state.step != state.n_steps:
+            raise ValueError(f"the march is at step {state.step} of {state.n_steps}")
+        arg = state.args
+        h, every, n_steps = arg["h"], arg["every"], state.n_steps
+        rec_n, pressure_n = int(arg["rec_n"][0]), int(arg["pressure_n"][0])
+        recorder = ResultRecorder(self, n_steps)
+        _fill(
+            recorder,
+            self,
+            arg["rec_wheel"],
+            arg["rec_q"],
+            arg["rec_v"],
+            arg["rec_a"],
+            arg["rec_pad"],
+            rec_n,
+            every,
+            h,
+        )
+        recorder.pressure = arg["pressure"][:pressure_n].astype(np.float32)
+        recorder.pressure_time = np.arange(pressure_n) * arg["pressure_every"] * h
+        recorder.n_pr = pressure_n
+        recorder.pressure_at_peak = arg["pressure_at_peak"]
+        _fill_peaks(recorder, self, arg["peaks"], arg["rec_pad"], rec_n, every, h)
         result = recorder.finish(wall_time=wall, steps=n_steps)
         result.metadata["track_model"] = {
             "path": "fast",
             "modal_cutoff_hz": self.cutoff_hz,
-            "modes": modal.n_modes,
+            "modes": self.modal.n_modes,
         }
+        stats = arg["stats"]
         result.metadata["newton_iterations_per_step"] = float(stats[0]) / max(n_steps, 1)
         result.metadata["contact_set_changes"] = int(stats[1])
         return result
+
+
+_MARCH_ARGS = tuple(inspect.signature(kernel.march.py_func).parameters)[2:]
+"""The compiled loop's arguments after (step0, step1), in order."""
+
+MARCH_STATE = (
+    "q_v",
+    "v_v",
+    "a_v",
+    "elf_all",
+    "z",
+    "g_now",
+    "s_int",
+    "s_dof",
+    "s_idx",
+    "s_nw",
+    "s_flex",
+    "s_scale",
+    "s_force",
+    "s_force_prev",
+    "s_force_prev2",
+    "s_q",
+    "s_v",
+    "s_a",
+    "rec_wheel",
+    "rec_q",
+    "rec_v",
+    "rec_a",
+    "rec_pad",
+    "rec_n",
+    "pressure",
+    "pressure_n",
+    "peaks",
+    "pressure_at_peak",
+    "totals",
+    "stats",
+)
+"""The arguments the compiled loop writes: everything that lives across its steps (vehicle
+state, modal coordinates and their force, the contact set S and its history, the recorders,
+the peaks, the counters). A copy of them at a step is the complete state of the run there."""
+
+PROFILE_ARGS = ("tab_all", "slope_all", "curv_all", "bounds_all")
+"""The arguments that hold the wheels' profiles (the only inputs a fork replaces)."""
+
+LINE_ARGS = ("w_int", "w_flt", "xi_all", "cos_all", "tan_all", "tpos_all")
+"""The wheels' contact lines: a fork needs them the same (siblings of one contact line)."""
+
+
+@dataclass
+class MarchState:
+    """The compiled loop's arguments at step ``step`` of ``n_steps``: :meth:`advance` steps
+    them; :meth:`fork` copies the state, :meth:`with_profiles` puts another wheel's profile
+    in (the shared prefix of :func:`simulate_family`)."""
+
+    args: dict[str, Any]
+    n_steps: int
+    max_iterations: int
+    step: int = 0
+
+    def advance(self, lo: int, hi: int) -> None:
+        """Steps lo+1 … hi (``lo`` must be the current step)."""
+        if lo != self.step or not lo <= hi <= self.n_steps:
+            raise ValueError(f"cannot step {lo} → {hi}: the march is at step {self.step}")
+        status = kernel.march(lo, hi, *(self.args[name] for name in _MARCH_ARGS))
+        if status == kernel.WINDOW_END:
+            raise ContactWindowError(
+                "a contact reached the end of its contact line or of the modelled rail: "
+                "lengthen contact.contact_length or add sleepers"
+            )
+        if status == kernel.NO_CONVERGENCE:
+            raise ConvergenceError(
+                f"Newton–Raphson did not converge in {self.max_iterations} iterations "
+                f"before t = {hi * self.args['h']:.6f} s; try a smaller dt"
+            )
+        self.step = hi
+
+    def fork(self) -> MarchState:
+        """A copy whose stepping leaves this one as it is (the written arrays copied)."""
+        args = dict(self.args)
+        for name in MARCH_STATE:
+            args[name] = self.args[name].copy()
+        return replace(self, args=args)
+
+    def with_profiles(self, sim: FastSimulation) -> MarchState:
+        """This state with ``sim``'s wheel profiles (its contact lines must be this state's)."""
+        packed = _PackedWheels(sim)
+        line = dict(
+            zip(
+                LINE_ARGS,
+                (
+                    packed.w_int,
+                    packed.w_flt,
+                    packed.xi,
+                    packed.cos_alpha,
+                    packed.tan_alpha,
+                    packed.table_pos,
+                ),
+                strict=True,
+            )
+        )
+        for name, value in line.items():
+            if not np.array_equal(value, self.args[name]):
+                raise ValueError(f"{name}: the wheels' contact lines differ from the fork's")
+        args = dict(self.args)
+        args.update(
+            tab_all=packed.table,
+            slope_all=packed.slope,
+            curv_all=packed.curvature,
+            bounds_all=packed.block_bounds,
+        )
+        return replace(self, args=args)
 
 
 class _PackedWheels:
@@ -521,3 +658,210 @@ def simulate(
     ``record_sleepers``: as :meth:`FastSimulation.run`."""
     sim = FastSimulation.build_fast(case, cutoff_hz, cache_dir, contact_element_length)
     return sim.run(progress, record_sleepers)
+
+
+def _without_defects(case: Case) -> Any:
+    """The case's parameters with every wheel's defects left out."""
+
+    def strip(node: Any) -> Any:
+        if isinstance(node, dict):
+            return {k: strip(v) for k, v in node.items() if k != "defects"}
+        if isinstance(node, list):
+            return [strip(v) for v in node]
+        return node
+
+    return strip(case.model_dump(mode="json"))
+
+
+FORK_MARGIN_BLOCKS = 2
+"""Profile blocks kept clear beyond those the contact kernel reads (it reads the blocks under
+the contact line and one more each side) when the fork step is planned from nominal rolling."""
+
+CHECK_MARGIN_BLOCKS = 1
+"""… and when the fork is checked against the rotation the prefix really had."""
+
+
+def _live_blocks(profile: WheelProfile) -> NDArray[np.int64]:
+    """The blocks of ``profile``'s table the contact kernel would see as not round."""
+    bounds = profile.block_bounds
+    return np.flatnonzero((bounds[:, 1] != 0.0) | (bounds[:, 0] > 0.0))
+
+
+def _read_blocks(u: FloatArray, tp_lo: float, tp_hi: float, block: int, margin: int) -> Any:
+    """Blocks (unwrapped: not reduced modulo the revolution) the contact kernel reads at table
+    positions ``u`` of the rotation (φ·n/2π), widened by ``margin`` blocks each side."""
+    lo = np.floor((u + tp_lo) / block).astype(np.int64) - 1 - margin
+    hi = np.floor((u + tp_hi) / block).astype(np.int64) + 1 + margin
+    return lo, hi
+
+
+def _hits(live: NDArray[np.int64], lo: int, hi: int, n_blocks: int) -> bool:
+    """Whether any live block (mod ``n_blocks``) lies in the unwrapped range lo … hi."""
+    if hi - lo + 1 >= n_blocks:
+        return live.size > 0
+    wrapped = np.arange(lo, hi + 1) % n_blocks
+    return bool(np.isin(wrapped, live).any())
+
+
+def _wheel_lines(sim: FastSimulation) -> list[tuple[int, float, float, int, int]]:
+    """Per wheel: its rotation DOF, the table positions of the contact line's ends, the
+    profile's block size and table length."""
+    out = []
+    for w in sim.wheels:
+        tp = w.contact._table_pos
+        n_tab = len(w.profile.table) - 1
+        out.append((w.rotation, float(tp[0]), float(tp[-1]), w.profile.block, n_tab))
+    return out
+
+
+def fork_step(state: MarchState, lead: FastSimulation, members: Sequence[FastSimulation]) -> int:
+    """The last step up to which every member's run is the lead's, planned at t = 0.
+
+    The contact kernel reads a wheel's profile only on the table blocks under its contact line
+    (and one more each side); until a defect's first non-round block comes there, a wheel with
+    the defect and the lead (on the same contact line) compute the same numbers. Under nominal
+    rolling from the state at t = 0 (rotation φ₀, rate Ω₀) the blocks read at step s start
+    at ⌊(φ(s)·n/2π + a_hi)/B⌋ + 1 ahead (a_hi the table position of the line's leading end);
+    the fork is the last step before that reaches, with :data:`FORK_MARGIN_BLOCKS` more, the
+    first non-round block of any member. So it keeps the contact line's half-length, the
+    defect's whole extent (a scale's first touch √(2·R·h) ahead of its apex, a flat's ends,
+    the profile's slope and curvature spilling a table point beyond), the block rounding and a
+    margin clear. 0 when a defect is under the line at t = 0 or the wheel does not roll
+    forward. :func:`fork_holds` checks it against the rotation the prefix really had.
+    """
+    if state.step != 0:
+        raise ValueError("the fork is planned from the state at t = 0")
+    q_v, v_v = state.args["q_v"], state.args["v_v"]
+    h = float(state.args["h"])
+    last = state.n_steps
+    for index, (rot, tp_lo, tp_hi, block, n_tab) in enumerate(_wheel_lines(lead)):
+        rate = float(v_v[rot]) * n_tab / (2 * math.pi) * h  # table positions per step
+        u0 = float(q_v[rot]) * n_tab / (2 * math.pi)
+        n_blocks = n_tab // block
+        lo0, hi0 = _read_blocks(np.array([u0]), tp_lo, tp_hi, block, FORK_MARGIN_BLOCKS)
+        for member in members:
+            live = _live_blocks(member.wheels[index].profile)
+            if live.size == 0:
+                continue
+            if rate <= 0 or _hits(live, int(lo0[0]), int(hi0[0]), n_blocks):
+                return 0
+            # the first live block ahead of the range read at t = 0
+            ahead = live + n_blocks * np.ceil((int(hi0[0]) + 1 - live) / n_blocks)
+            b_next = float(ahead.min())
+            # the range reaches b_next once u + tp_hi ≥ (b_next − 1 − margin)·B
+            s_touch = ((b_next - 1 - FORK_MARGIN_BLOCKS) * block - tp_hi - u0) / rate
+            last = min(last, max(0, math.ceil(s_touch) - 1))
+    return int(last)
+
+
+def fork_holds(state: MarchState, lead: FastSimulation, member: FastSimulation) -> bool:
+    """Whether the lead's march, now at its fork step, never read a block of ``member``'s
+    profiles that is not round: the blocks read at the rotation of every recorded sample up to
+    the fork and at the fork itself, with :data:`CHECK_MARGIN_BLOCKS` more each side, the
+    rotation between two samples moving by at most one block (checked)."""
+    args = state.args
+    every = int(args["every"])
+    n_rec = state.step // every + 1
+    for index, (rot, tp_lo, tp_hi, block, n_tab) in enumerate(_wheel_lines(lead)):
+        live = _live_blocks(member.wheels[index].profile)
+        if live.size == 0:
+            continue
+        rotation = np.append(args["rec_q"][:n_rec, rot], args["q_v"][rot])
+        u = rotation * n_tab / (2 * math.pi)
+        if np.any(np.abs(np.diff(u)) > block):
+            return False
+        lo, hi = _read_blocks(u, tp_lo, tp_hi, block, CHECK_MARGIN_BLOCKS)
+        if _hits(live, int(lo.min()), int(hi.max()), n_tab // block):
+            return False
+    return True
+
+
+@dataclass
+class FamilyRun:
+    """What :func:`simulate_family` did for one case."""
+
+    result: Result
+    forked_at: int  # the step its march continued from a shared state (0: its own run)
+    sharing: int  # cases that shared that prefix (1: none)
+    compute_s: float  # its own time, with its share of the prefix
+
+
+def simulate_family(
+    cases: Sequence[Case],
+    *,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    cache_dir: Path | None = None,
+    contact_element_length: float | None = CONTACT_ELEMENT_LENGTH,
+    record_sleepers: Sequence[int] | None = None,
+    modal: ModalTrack | None = None,
+    force_fork_step: int | None = None,
+) -> list[FamilyRun]:
+    """Run cases that differ only in their wheels' defects, sharing the common prefix.
+
+    The cases of one speed, load, radius and track (a cell of a library grid) start from the
+    same state and run the same window; until a defect first comes under its contact line the
+    runs are the same numbers. The cases are grouped by contact line (a high scale or a long
+    flat lengthens it: :func:`simulator.contact.contact_half_length`); each group's first case
+    marches to the group's fork step (:func:`fork_step`), and every case of the group goes on
+    from a copy of that state with its own profile, after :func:`fork_holds` has confirmed the
+    fork against the prefix's rotation (a case for which it does not hold runs alone). Each
+    result equals ``simulate(case, …)``'s, bit for bit. ``modal``: the track's modes, if
+    already loaded; ``force_fork_step``: fork there instead (tests: a fork past a defect's
+    first touch must be refused). Results in the order of ``cases``.
+    """
+    if not cases:
+        return []
+    started = time.perf_counter()
+    first = cases[0]
+    reason = refusal(first)
+    if reason is not None:
+        raise FastPathUnsupported(reason)
+    if modal is None:
+        lead = FastSimulation.build_fast(first, cutoff_hz, cache_dir, contact_element_length)
+    else:
+        base = Simulation.build(fast_contact(first, contact_element_length))
+        lead = FastSimulation(case=base.case, model=base.model, wheels=base.wheels)
+        lead.modal, lead.cutoff_hz = modal, cutoff_hz
+    sims = [lead]
+    for case in cases[1:]:
+        try:
+            sims.append(lead.sibling(fast_contact(case, contact_element_length)))
+        except ValueError as exc:
+            raise ValueError(f"simulate_family: {exc} (case {len(sims)})") from exc
+    groups: dict[tuple[tuple[float, int], ...], list[int]] = {}
+    for i, sim in enumerate(sims):
+        line = tuple((w.contact.half_length, w.contact.n_elements) for w in sim.wheels)
+        groups.setdefault(line, []).append(i)
+    setup_s = time.perf_counter() - started
+    runs: dict[int, FamilyRun] = {}
+    for members in groups.values():
+        group_started = time.perf_counter()
+        head = sims[members[0]]
+        state = head.start(record_sleepers)
+        fork = fork_step(state, head, [sims[i] for i in members])
+        if force_fork_step is not None:
+            fork = min(force_fork_step, state.n_steps)
+        alone = list(members) if len(members) == 1 or fork == 0 else []
+        shared: list[int] = []
+        if not alone:
+            state.advance(0, fork)
+            # the prefix is every member's only if neither the lead's profile nor the
+            # member's was read anywhere but on round tread
+            if fork_holds(state, head, head):
+                for i in members:
+                    (shared if fork_holds(state, head, sims[i]) else alone).append(i)
+            else:
+                alone = list(members)
+        prefix_s = time.perf_counter() - group_started
+        for i in shared:
+            t0 = time.perf_counter()
+            branch = state.fork().with_profiles(sims[i])
+            branch.advance(fork, branch.n_steps)
+            share = time.perf_counter() - t0 + (prefix_s + setup_s) / len(shared)
+            runs[i] = FamilyRun(sims[i].finish(branch, share), fork, len(shared), share)
+        for i in alone:
+            t0 = time.perf_counter()
+            result = sims[i].run(record_sleepers=record_sleepers)
+            own = time.perf_counter() - t0 + setup_s / len(sims)
+            runs[i] = FamilyRun(result, 0, 1, own)
+    return [runs[i] for i in range(len(sims))]

@@ -70,8 +70,11 @@ class Simulation:
     wheels: tuple[Wheel, ...]
 
     @classmethod
-    def build(cls, case: Case) -> Simulation:
-        model = SystemModel.build(case)
+    def build(cls, case: Case, model: SystemModel | None = None) -> Simulation:
+        """Everything for a run of ``case``; ``model``: its linear model, when already built
+        for a case that differs from this one only in the wheels' defects (the model does not
+        depend on them)."""
+        model = SystemModel.build(case) if model is None else model
         surface = rail_surface(case.track) if _rough(case) else None
         shear = rail_shear_parameter(case.track, model.layout.element_length)
         wheels = []
