@@ -8,6 +8,7 @@ at time t has θ = φ(t), the wheel's rotation). A scale adds metal (Δr > 0), a
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -129,6 +130,13 @@ def scale_lambda(scale: ScaleDefect, r_w: float) -> float:
     return float(brentq(excess, 0.0, hi, xtol=1e-15, rtol=1e-13))
 
 
+@functools.lru_cache(maxsize=4096)
+def _scale_lambda_at_any_angle(scale: ScaleDefect, r_w: float) -> float:
+    """:func:`scale_lambda`, kept per process: λ does not depend on where the scale sits on the
+    wheel, and a library grid places the same scale at many angles."""
+    return scale_lambda(scale, r_w)
+
+
 def _wrap(theta: FloatArray) -> FloatArray:
     """Angle difference wrapped into [−π, π)."""
     return (theta + np.pi) % TWO_PI - np.pi
@@ -142,13 +150,17 @@ def scale_deviation(theta: FloatArray, scale: ScaleDefect, r_w: float) -> FloatA
     f_P at the points (Z = R_W·sin(θ − θ_CP)). The result is normalised so that its maximum is
     exactly h_max.
     """
-    lam = scale_lambda(scale, r_w)
+    lam = _scale_lambda_at_any_angle(scale.model_copy(update={"angle": 0.0}), r_w)
     half_angle = np.arcsin(scale.length / 2 / r_w)
     nodes = np.linspace(-half_angle, half_angle, scale.n_points)
     values = scale_height_profile(r_w * np.sin(nodes), scale, r_w, lam)
     values *= scale.height / quadratic_profile_max(values)
     local = _wrap(np.asarray(theta) - scale.angle)
-    dev, _ = quadratic_profile(local, nodes, values)
+    # zone II only (the profile is 0 outside it): the same numbers as evaluating everywhere,
+    # element by element, at a twentieth of the cost for a wheel table of a whole revolution
+    inside = (local >= nodes[0]) & (local <= nodes[-1])
+    dev = np.zeros(local.shape)
+    dev[inside], _ = quadratic_profile(local[inside], nodes, values)
     # a quadratic through non-negative nodes can dip a hair below zero between them (~1e-10 m)
     return np.clip(dev, 0.0, None)
 
