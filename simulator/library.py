@@ -717,6 +717,58 @@ def compute_entry(grid_json: str, point: GridPoint) -> Entry:
     return extract_entry(result, grid, point, key, time.perf_counter() - started)
 
 
+def unit_key(grid: Grid, point: GridPoint, case: Case) -> tuple[Any, ...]:
+    """Which unit of work a grid point belongs to: on the fast path, the points of one cell
+    (speed, load, radius, position) whose wheels have the same contact line (a high scale or a
+    long flat lengthens it) run the same window from the same state until their defects first
+    come under the line, and share that prefix (:func:`simulator.fast.simulate_family`); on
+    the full model every point is a unit of its own."""
+    if grid.simulator.path != "fast":
+        return (point,)
+    from simulator.contact import contact_half_length
+
+    cell = (point.radius_m, point.load_kn, point.speed_kmh, point.position)
+    return (*cell, contact_half_length(case.contact, case.wheel))
+
+
+@functools.lru_cache(maxsize=4)
+def _modal_track(track_json: str, cutoff_hz: float) -> Any:
+    """The track's modes, read once per process (every entry of a grid runs on one track)."""
+    from simulator.reduced_track import ModalTrack
+
+    return ModalTrack.cached(TrackParams.model_validate_json(track_json), cutoff_hz)
+
+
+def compute_unit(grid_json: str, points: Sequence[GridPoint]) -> list[Entry]:
+    """Build, run and extract the grid points of one unit of work (:func:`unit_key`), sharing
+    the common prefix of their runs: what a worker process or a Dask worker runs. Each entry
+    equals :func:`compute_entry`'s of its point, bit for bit."""
+    grid = _grid_from_json(grid_json)
+    if grid.simulator.path != "fast" or len(points) == 1:
+        return [compute_entry(grid_json, p) for p in points]
+    from simulator import fast
+
+    cases = [build_case(grid, p) for p in points]
+    keys = [entry_key(c, grid) for c in cases]
+    cutoff = grid.simulator.modal_cutoff_hz
+    try:
+        runs = fast.simulate_family(
+            cases,
+            cutoff_hz=cutoff,
+            contact_element_length=None,
+            modal=_modal_track(cases[0].track.model_dump_json(), cutoff),
+        )
+    except Exception as exc:
+        raise LibraryBuildError(
+            f"{points[0].label()} and {len(points) - 1} more of its cell: the simulation "
+            f"failed: {exc}"
+        ) from exc
+    return [
+        extract_entry(run.result, grid, p, k, run.compute_s)
+        for run, p, k in zip(runs, points, keys, strict=True)
+    ]
+
+
 # --------------------------------------------------------------------------------------------
 # Parts: one file per finished entry
 
@@ -814,10 +866,13 @@ def _watch_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _run_local(grid_json: str, points: Sequence[GridPoint], workers: int) -> Iterator[Entry]:
+Unit = Sequence[GridPoint]
+
+
+def _run_local(grid_json: str, units: Sequence[Unit], workers: int) -> Iterator[list[Entry]]:
     if workers == 1:
-        for point in points:
-            yield compute_entry(grid_json, point)
+        for unit in units:
+            yield compute_unit(grid_json, unit)
         return
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -826,15 +881,15 @@ def _run_local(grid_json: str, points: Sequence[GridPoint], workers: int) -> Ite
     with ProcessPoolExecutor(
         max_workers=workers, mp_context=ctx, initializer=_watch_parent, initargs=(os.getpid(),)
     ) as pool:
-        todo = iter(points)
-        running: set[Future[Entry]] = set()
+        todo = iter(units)
+        running: set[Future[list[Entry]]] = set()
         try:
             while True:
                 while len(running) < 2 * workers:
                     nxt = next(todo, None)
                     if nxt is None:
                         break
-                    running.add(pool.submit(compute_entry, grid_json, nxt))
+                    running.add(pool.submit(compute_unit, grid_json, list(nxt)))
                 if not running:
                     return
                 done, running = wait(running, return_when=FIRST_COMPLETED)
@@ -845,7 +900,7 @@ def _run_local(grid_json: str, points: Sequence[GridPoint], workers: int) -> Ite
                 fut.cancel()
 
 
-def _run_dask(grid_json: str, points: Sequence[GridPoint], address: str) -> Iterator[Entry]:
+def _run_dask(grid_json: str, units: Sequence[Unit], address: str) -> Iterator[list[Entry]]:
     try:
         from dask.distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the installation
@@ -858,17 +913,17 @@ def _run_dask(grid_json: str, points: Sequence[GridPoint], address: str) -> Iter
         raise LibraryBuildError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
     with client:
         futures = client.map(
-            compute_entry,
-            [grid_json] * len(points),
-            list(points),
+            compute_unit,
+            [grid_json] * len(units),
+            [list(u) for u in units],
             pure=False,
-            key=[f"library-entry-{i}-{os.getpid()}-{time.time_ns()}" for i in range(len(points))],
+            key=[f"library-unit-{i}-{os.getpid()}-{time.time_ns()}" for i in range(len(units))],
         )
         try:
             for fut in as_completed(futures):
-                entry = fut.result()
+                entries = fut.result()
                 fut.release()
-                yield entry
+                yield entries
         finally:
             client.cancel(futures)
 
@@ -942,7 +997,11 @@ def build_library(
     with _build_lock(out):
         for tmp in parts.glob(".tmp-*"):
             tmp.unlink(missing_ok=True)
-        keys = [entry_key(build_case(grid, p), grid) for p in pts]
+        keys, unit_of = [], {}
+        for p in pts:
+            case = build_case(grid, p)
+            keys.append(entry_key(case, grid))
+            unit_of[p] = unit_key(grid, p, case)
         if len(set(keys)) != len(keys):
             raise GridError(f"grid {grid.name}: two points give the same case")
         _parts_from_finished_library(out, grid, set(keys))
@@ -951,8 +1010,12 @@ def build_library(
             for p, k in zip(pts, keys, strict=True)
             if read_part(parts, k, grid.signature) is None
         ]
-        # longest runs first: the pool's tail is short and the ETA honest sooner
-        todo.sort(key=lambda pk: -window(grid, pk[0]).steps)
+        # the units of work (the missing points of a cell that share a prefix), the longest
+        # first: the pool's tail is short and the ETA honest sooner
+        grouped: dict[tuple[Any, ...], list[GridPoint]] = {}
+        for p, _ in todo:
+            grouped.setdefault(unit_of[p], []).append(p)
+        units = sorted(grouped.values(), key=lambda u: -sum(window(grid, p).steps for p in u))
         workers = workers or default_workers()
         from tqdm import tqdm
 
@@ -968,14 +1031,15 @@ def build_library(
         )
         todo_points = [p for p, _ in todo]
         runner = (
-            _run_dask(grid_json, todo_points, scheduler)
+            _run_dask(grid_json, units, scheduler)
             if scheduler
-            else _run_local(grid_json, todo_points, workers)
+            else _run_local(grid_json, units, workers)
         )
         with bar:
-            for entry in runner:
-                write_part(parts, entry)
-                bar.update(1)
+            for entries in runner:
+                for entry in entries:
+                    write_part(parts, entry)
+                    bar.update(1)
         computed = len(todo)
         steps = sum(window(grid, p).steps for p in todo_points)
         where = scheduler or f"local, {workers} process{'es' if workers > 1 else ''}"

@@ -26,6 +26,7 @@ from simulator.library import (
     LibraryMismatchError,
     build_case,
     build_library,
+    compute_entry,
     entry_key,
     find_library,
     load_grid,
@@ -78,6 +79,21 @@ def test_built_library_is_self_describing(tiny_library: Library) -> None:
         assert lib.point(i) == point
         key = entry_key(build_case(grid, point), grid)
         assert str(lib.arrays["entry_key"][i]) == key
+
+
+def test_entries_of_shared_prefixes_equal_entries_computed_alone(tiny_library: Library) -> None:
+    """The build runs a cell's points as one unit sharing their common prefix; each stored
+    entry is what an unforked run of its point stores."""
+    grid = load_grid(TINY)
+    grid_json = grid.model_dump_json()
+    lay = grid.signature
+    for i, point in enumerate(grid.points()):
+        alone = compute_entry(grid_json, point)
+        stored = tiny_library.signatures[i]
+        assert np.array_equal(stored, alone.signature_kn.astype(lay.dtype)), point.label()
+        for name, value in alone.results.items():
+            assert tiny_library.arrays[name][i] == np.float32(value), (point.label(), name)
+        assert str(tiny_library.arrays["case_hash"][i]) == alone.case_hash
 
 
 def test_peak_forces_rise_with_scale_height(tiny_library: Library) -> None:
