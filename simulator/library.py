@@ -976,6 +976,7 @@ def build_library(
     points: Sequence[GridPoint] | None = None,
     progress: bool = True,
     keep_parts: bool = False,
+    share_prefix: bool = True,
 ) -> BuildReport:
     """Build the library of ``grid`` in directory ``out``, resuming a stopped build.
 
@@ -983,7 +984,10 @@ def build_library(
     on ``workers`` local processes (default: all cores) or on the Dask cluster at ``scheduler``
     (``tcp://host:port``); each finished entry is written atomically to ``out/parts`` by this
     process. Then the parts are gathered into ``out/library.npz`` and ``out/manifest.json``
-    (written last), and ``out/parts`` is removed unless ``keep_parts``.
+    (written last), and ``out/parts`` is removed unless ``keep_parts``. The points of one
+    cell that share a contact line run as one unit, sharing the prefix of their runs
+    (:func:`unit_key`); ``share_prefix=False`` runs every point alone (the same entries; for
+    benchmarks).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -1001,7 +1005,7 @@ def build_library(
         for p in pts:
             case = build_case(grid, p)
             keys.append(entry_key(case, grid))
-            unit_of[p] = unit_key(grid, p, case)
+            unit_of[p] = unit_key(grid, p, case) if share_prefix else (p,)
         if len(set(keys)) != len(keys):
             raise GridError(f"grid {grid.name}: two points give the same case")
         _parts_from_finished_library(out, grid, set(keys))
