@@ -630,11 +630,14 @@ def entry_key(case: Case, grid: Grid) -> str:
 # One entry
 
 
-def simulate_case(case: Case, choice: SimulatorChoice) -> Result:
+def simulate_case(
+    case: Case, choice: SimulatorChoice, sensors: Sequence[int] | None = None
+) -> Result:
     """Run one library case: the one place where the library calls the simulator.
 
     The fast path runs the case as it is (its contact line is already the fast path's, set by
-    the grid's model), so the result's case hash is the entry's.
+    the grid's model), so the result's case hash is the entry's. ``sensors``: the sleepers
+    whose pads the fast path computes (:func:`sensor_sleepers`; the others are recorded as 0).
     """
     if choice.path == "full":
         from simulator.solver import simulate
@@ -642,7 +645,19 @@ def simulate_case(case: Case, choice: SimulatorChoice) -> Result:
         return simulate(case)
     from simulator import fast
 
-    return fast.simulate(case, cutoff_hz=choice.modal_cutoff_hz, contact_element_length=None)
+    return fast.simulate(
+        case,
+        cutoff_hz=choice.modal_cutoff_hz,
+        contact_element_length=None,
+        record_sleepers=sensors,
+    )
+
+
+def sensor_sleepers(grid: Grid, point: GridPoint) -> list[int]:
+    """The sleepers (numbered from 1) of a point's signature: the only pads an entry keeps.
+    The wheel runs over none but them in its window (from ``lead_in_m`` before the signature's
+    first position to its last), so the peak pad force is among them too."""
+    return [int(s) for s in window(grid, point).bay + grid.signature.sensor_offsets]
 
 
 @dataclass
@@ -711,7 +726,7 @@ def compute_entry(grid_json: str, point: GridPoint) -> Entry:
     key = entry_key(case, grid)
     started = time.perf_counter()
     try:
-        result = simulate_case(case, grid.simulator)
+        result = simulate_case(case, grid.simulator, sensor_sleepers(grid, point))
     except Exception as exc:
         raise LibraryBuildError(f"{point.label()}: the simulation failed: {exc}") from exc
     return extract_entry(result, grid, point, key, time.perf_counter() - started)
@@ -756,6 +771,7 @@ def compute_unit(grid_json: str, points: Sequence[GridPoint]) -> list[Entry]:
             cases,
             cutoff_hz=cutoff,
             contact_element_length=None,
+            record_sleepers=sensor_sleepers(grid, points[0]),
             modal=_modal_track(cases[0].track.model_dump_json(), cutoff),
         )
     except Exception as exc:

@@ -28,10 +28,13 @@ from simulator.library import (
     build_library,
     compute_entry,
     entry_key,
+    extract_entry,
     find_library,
     load_grid,
     load_library,
     model_hash,
+    sensor_sleepers,
+    simulate_case,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -232,3 +235,23 @@ def test_cli_info_and_plot(tiny_library: Library, tmp_path: Path) -> None:
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["library", "plot", path, "--speed", "55", "--out", str(png)]) == 2
     assert main(["library", "info", str(tmp_path / "none")]) == 2
+
+
+def test_an_entry_computes_only_its_sensors_pads_and_loses_nothing() -> None:
+    """The fast path computes only the signature's pads (the others are recorded as 0): the
+    entry — signature, peak pad force and the rest — is the one of a run of every pad."""
+    grid = load_grid(TINY)
+    point = next(p for p in grid.points() if p.kind == "scale")
+    case = build_case(grid, point)
+    sensors = sensor_sleepers(grid, point)
+    assert len(sensors) == grid.signature.sensors
+    every_pad = simulate_case(case, grid.simulator)
+    only_sensors = simulate_case(case, grid.simulator, sensors)
+    pads = only_sensors.arrays["pad_force"]
+    others = np.setdiff1d(np.arange(pads.shape[1]), np.asarray(sensors) - 1)
+    # (the first sample is the static state's, every pad)
+    assert not pads[1:, others].any() and every_pad.arrays["pad_force"][1:, others].any()
+    a = extract_entry(every_pad, grid, point, "k")
+    b = extract_entry(only_sensors, grid, point, "k")
+    np.testing.assert_array_equal(b.signature_kn, a.signature_kn)
+    assert b.results == a.results
