@@ -2,8 +2,8 @@
 
 The paper case: 40 km/h, 1.7 s, Δt = 5·10⁻⁶ s (340 000 steps), 60 sleepers, on the full
 line-contact model (Simulator I), then on the fast path (:mod:`simulator.fast`) at the same step
-and at its operating step (2·10⁻⁵ s), then on the fast path without merging its contact
-elements on round tread (docs/model.md §8), then a 4-axle wagon on both. ``--duration``
+and at its operating step (2·10⁻⁵ s), then without merging its contact elements on round tread
+(docs/model.md §8), then a 4-axle wagon on both. ``--duration``
 shortens the runs for a quick figure.
 
     python benchmarks/bench_simulator.py [--duration 1.7] [--sleepers 60] [--fast-only]
@@ -172,10 +172,12 @@ def fast_path(
     steps = result.metadata["steps"]
     rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     f_n, pad = result.peaks["normal_force"], result.peaks["pad_force"]
+    rate = case.solver.output_rate
+    recorded = "every step" if rate is None else f"at {rate / 1e3:g} kHz"
     print(
         f"path: fast (compiled loop, modal track {sim.modal.n_modes} modes below "
         f"{sim.cutoff_hz:g} Hz, {sim.contact.n_elements} contact elements, "
-        f"{_merged(merge)}), one core, dt = {case.solver.dt:g} s"
+        f"{_merged(merge)}), one core, dt = {case.solver.dt:g} s, recorded {recorded}"
     )
     print(f"  build time: {built - started:.2f} s (the modal decomposition comes from the cache)")
     print(f"  wall time: {done - built:.2f} s for {steps} steps")
