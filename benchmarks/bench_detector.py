@@ -105,8 +105,19 @@ TEST_LIBRARY = ROOT / "tests" / "data" / "assess" / "library-test"
 TRACK_FIELDS = ("k_pad", "c_pad", "k_s01", "k_s12", "k_s23", "k_s34", "c_s34")
 
 
-def test_set_scenarios(n: int, seed: int = 2025) -> list[tuple[dict[str, Any], float]]:
-    """The test set's scenarios (as dicts) and each one's track scale factor."""
+TEST_SEED = 2025
+"""Seed of the test set (its passes use seeds 2025, 2026, …)."""
+CALIBRATION_SEED = 3025
+"""Seed of the calibration set: the same generator with other seeds (3025, 3026, …; no overlap
+with the test set's), on which the estimator's model-discrepancy term is calibrated
+(benchmarks/calibrate_discrepancy.py). Nothing is ever tuned on the test set."""
+
+
+def test_set_scenarios(
+    n: int, seed: int = TEST_SEED, prefix: str = "bench-set"
+) -> list[tuple[dict[str, Any], float]]:
+    """The test set's scenarios (as dicts) and each one's track scale factor; with
+    ``seed=CALIBRATION_SEED`` (and another ``prefix``) the calibration set."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
@@ -114,7 +125,7 @@ def test_set_scenarios(n: int, seed: int = 2025) -> list[tuple[dict[str, Any], f
         track_factor = float(rng.uniform(0.85, 1.15))
         void = int(rng.integers(1, 11))
         scenario = {
-            "name": f"bench-set-{i}",
+            "name": f"{prefix}-{i}",
             "seed": seed + i,
             "speed": {"speed_kmh": speed},
             "station": {
@@ -158,9 +169,12 @@ def _perturbed_track(factor: float) -> Any:
     return make
 
 
-def synthesise_set(n: int, out: Path) -> tuple[list[Path], float, int]:
-    """Synthesise the first ``n`` passes of the test set into ``out`` (reused when there);
-    returns the passes, the synthesis wall time, and the number of seeds skipped."""
+def synthesise_set(
+    n: int, out: Path, *, calibration: bool = False, first: int = 0
+) -> tuple[list[Path], float, int]:
+    """Synthesise passes ``first`` … ``n - 1`` of the test set (or, with ``calibration``, of the
+    calibration set) into ``out`` (reused when there); returns the passes, the synthesis wall
+    time, and the number of seeds skipped."""
     import simulator.station as station
     from detector.recording import write_pass
     from service.synth_cli import to_pass
@@ -169,7 +183,12 @@ def synthesise_set(n: int, out: Path) -> tuple[list[Path], float, int]:
     out.mkdir(parents=True, exist_ok=True)
     made, wall, skipped = [], 0.0, 0
     original = station.TrackParams
-    for data, factor in test_set_scenarios(n):
+    scenarios = (
+        test_set_scenarios(n, CALIBRATION_SEED, "calibration-set")
+        if calibration
+        else test_set_scenarios(n)
+    )
+    for data, factor in scenarios[first:]:
         path = out / f"{data['name']}.mcap"
         if not path.exists():
             scenario = parse_scenario(data, data["name"])

@@ -85,6 +85,35 @@ class EstimateConfig:
     detection_threshold_sigma: float = AnalysisConfig().impact_threshold_sigma
     detection_min_dynamic_n: float = AnalysisConfig().impact_min_dynamic_n
     reach_bays: float = AnalysisConfig().impact_reach_bays
+    load_interpolation: str = "linear"
+    """How the posteriors made at the grid loads around the wheel's are combined (their height
+    quantile functions): ``linear`` (the two loads around it, linear in load), ``quadratic``
+    (Lagrange through the three nearest grid loads) or ``log`` (the two around it, the heights
+    combined geometrically, linear in log load: exact when a strike scales as h × load^α)."""
+    height_extension_mm: float = 0.0
+    """The height prior is open above the library's highest scale: it continues, with the same
+    density, this far beyond it, the signatures extrapolated linearly from the library's two
+    highest heights [mm]. The report says when the interval reaches past the library's top."""
+    discrepancy_mm: float = 0.0
+    """Model discrepancy (Kennedy & O'Hagan 2001, doi:10.1111/1467-9868.00294) in height:
+    the true height of a defect is the library's height plus δ ~ N(0, σ_δ²), σ_δ = √(σ₀² +
+    (κ h)²) × (1 + γ max(0, v − v_ref) / 100 km/h). σ₀ [mm] (calibrated on the calibration set,
+    benchmarks/calibrate_discrepancy.py; docs/detector.md gives the values and the data)."""
+    discrepancy_relative: float = 0.0
+    """κ of the model discrepancy: its part proportional to the height."""
+    discrepancy_speed: float = 0.0
+    """γ of the model discrepancy: its growth with speed above ``discrepancy_speed_ref_kmh``
+    (per 100 km/h)."""
+    discrepancy_speed_ref_kmh: float = 60.0
+    """v_ref of the model discrepancy [km/h]."""
+    discrepancy_step_mm: float = 0.01
+    """Grid on which the height distribution is convolved with the discrepancy [mm]."""
+
+    def discrepancy_sigma_mm(self, height_mm: FloatArray, speed_kmh: float) -> FloatArray:
+        """σ_δ of the model discrepancy at these heights and this speed [mm]."""
+        base = np.hypot(self.discrepancy_mm, self.discrepancy_relative * np.asarray(height_mm))
+        excess = max(0.0, speed_kmh - self.discrepancy_speed_ref_kmh) / 100.0
+        return np.asarray(base * (1.0 + self.discrepancy_speed * excess))
 
 
 @dataclass(frozen=True)
@@ -183,15 +212,60 @@ def _bracket(values: FloatArray, x: float) -> tuple[int, int, float]:
     return i, i + 1, float(w)
 
 
-def _fine_weights(native: FloatArray, fine: FloatArray) -> FloatArray:
+def _fine_weights(native: FloatArray, fine: FloatArray, *, extrapolate: bool = False) -> FloatArray:
     """Matrix (fine × native) of linear interpolation from ``native`` points to ``fine`` ones
-    (native sorted, starting at 0; beyond the last native point: the last)."""
+    (native sorted, starting at 0; beyond the last native point: the last, or with
+    ``extrapolate`` the line through the last two)."""
     out = np.zeros((len(fine), len(native)))
     for i, x in enumerate(fine):
+        if extrapolate and len(native) > 1 and x > native[-1]:
+            w = (float(x) - native[-2]) / (native[-1] - native[-2])
+            out[i, -2] += 1 - w
+            out[i, -1] += w
+            continue
         a, b, w = _bracket(native, float(x))
         out[i, a] += 1 - w
         out[i, b] += w
     return out
+
+
+def _lagrange(nodes: FloatArray, x: float) -> FloatArray:
+    """Lagrange weights of ``x`` on the points ``nodes`` (they sum to 1)."""
+    out = np.ones(len(nodes))
+    for i, xi in enumerate(nodes):
+        for j, xj in enumerate(nodes):
+            if i != j:
+                out[i] *= (x - xj) / (xi - xj)
+    return out
+
+
+def load_weights(loads: FloatArray, load_kn: float, method: str) -> list[tuple[int, float]]:
+    """The grid loads whose posteriors make the wheel's, with their weights (clamped to the
+    library's range): see ``EstimateConfig.load_interpolation``."""
+    la, lb, wl = _bracket(loads, load_kn)
+    if la == lb:
+        return [(la, 1.0)]
+    if method == "linear":
+        return [(la, 1 - wl), (lb, wl)]
+    if method == "log":
+        w = math.log(load_kn / loads[la]) / math.log(loads[lb] / loads[la])
+        return [(la, 1 - w), (lb, w)]
+    if method == "quadratic":
+        if len(loads) < 3:
+            return [(la, 1 - wl), (lb, wl)]
+        # the three nearest grid loads: the bracket and the nearer of its neighbours
+        lo = (
+            la - 1
+            if lb + 1 >= len(loads)
+            or (la > 0 and load_kn - loads[la - 1] < loads[lb + 1] - load_kn)
+            else la
+        )
+        lo = max(0, min(lo, len(loads) - 3))
+        idx = np.arange(lo, lo + 3)
+        return [
+            (int(i), float(w)) for i, w in zip(idx, _lagrange(loads[idx], load_kn), strict=True)
+        ]
+    raise ValueError(f"load_interpolation: unknown method {method!r} (linear, quadratic, log)")
 
 
 class LibraryModel:
@@ -401,10 +475,10 @@ def _hypotheses(model: LibraryModel) -> _Hypotheses:
     lengths: list[float] = [0.0]
     rows: list[FloatArray] = [np.zeros(n_c)]
     priors: list[float] = [cfg.prior_healthy]
-    h_max = float(model.scale_heights[-1])
+    h_max = float(model.scale_heights[-1]) + max(0.0, cfg.height_extension_mm)
     fine_h = np.arange(cfg.height_step_mm, h_max + 1e-9, cfg.height_step_mm)
     native_h = np.concatenate([[0.0], model.scale_heights])
-    wh = _fine_weights(native_h, fine_h)
+    wh = _fine_weights(native_h, fine_h, extrapolate=True)
     lengths_native = model.scale_lengths
     if len(lengths_native) > 1 and cfg.scale_length_step_mm > 0:
         fine_len = np.arange(lengths_native[0], lengths_native[-1] + 1e-9, cfg.scale_length_step_mm)
@@ -522,47 +596,75 @@ class Estimator:
         f_hyp = hyp.mix @ f_curve + (1 - hyp.mix.sum(axis=1)) * hf_mean
         if not impacts:
             loglik = self._not_detected(det, r_weights, floor_kn)
-            return self._summarise(loglik, f_hyp, None, None, notes)
+            return self._summarise(loglik, f_hyp, None, None, notes, speed)
         # the signatures are not interpolated between grid speeds and loads (their sharp
-        # features move with speed and load): the posterior is made at each of the (up to
-        # four) grid nodes around the wheel's speed and load, and the heights are interpolated
-        # between them, quantile by quantile
-        va, vb, wv = _bracket(model.speeds, speed)
-        la, lb, wl = _bracket(model.loads, load)
+        # features move with speed and load): the posterior is made at each of the grid nodes
+        # around the wheel's speed and load (two speeds × two or three loads), and the heights
+        # are interpolated between them, quantile by quantile
+        nodes = self.node_weights(speed, load)
+        ctx = (impacts, r_weights, floor_kn, speed, ratio, mismatch)
+        parts = [(weight, *self.node_part(iv, il, *ctx)) for (iv, il), weight in nodes.items()]
+        return self._combine(parts, notes, speed)
+
+    def node_weights(self, speed_kmh: float, load_kn: float) -> dict[tuple[int, int], float]:
+        """The grid nodes (speed index, load index) whose posteriors make the wheel's, with
+        their weights: linear in speed, and in load as ``load_interpolation`` says."""
+        model = self.model
+        va, vb, wv = _bracket(model.speeds, speed_kmh)
+        by_load = load_weights(model.loads, load_kn, self.config.load_interpolation)
         corners: dict[tuple[int, int], float] = {}
         for iv, fv in ((va, 1 - wv), (vb, wv)):
-            for il, fl in ((la, 1 - wl), (lb, wl)):
-                if fv * fl > 0:
+            for il, fl in by_load:
+                if fv != 0 and fl != 0:
                     corners[(iv, il)] = corners.get((iv, il), 0.0) + fv * fl
-        parts = []
-        for (iv, il), weight in corners.items():
-            dyn_c, force_c = model.at_node(iv, il, speed)
-            hf_c = float((r_weights[:, None] * model.healthy_force[:, il, iv]).sum(axis=0).mean())
-            f_c = np.einsum("r,crp->c", r_weights, force_c) / force_c.shape[2]
-            f_hyp_c = hyp.mix @ f_c + (1 - hyp.mix.sum(axis=1)) * hf_c
-            total = np.zeros(len(hyp.kind))
-            best: tuple[float, Match | None] = (-math.inf, None)
-            for imp in impacts:
-                ll, m = self._impact(imp, dyn_c, r_weights, floor_kn, speed, ratio, mismatch)
-                total += ll
-                if imp.dynamic_pad_force_n > best[0]:
-                    best = (imp.dynamic_pad_force_n, m)
-            parts.append((weight, total, f_hyp_c, best[1]))
-        return self._combine(parts, notes)
+        return corners
+
+    def node_part(
+        self,
+        iv: int,
+        il: int,
+        impacts: Sequence[Impact],
+        r_weights: FloatArray,
+        floor_kn: float,
+        speed: float,
+        ratio: float,
+        mismatch: float,
+    ) -> tuple[FloatArray, FloatArray, Match | None]:
+        """log-likelihood of every hypothesis at grid node (speed ``iv``, load ``il``) for the
+        wheel's impacts, each hypothesis's peak contact force there, and the best match of the
+        strongest impact."""
+        model, hyp = self.model, self.hyp
+        dyn_c, force_c = model.at_node(iv, il, speed)
+        hf_c = float((r_weights[:, None] * model.healthy_force[:, il, iv]).sum(axis=0).mean())
+        f_c = np.einsum("r,crp->c", r_weights, force_c) / force_c.shape[2]
+        f_hyp_c = hyp.mix @ f_c + (1 - hyp.mix.sum(axis=1)) * hf_c
+        total = np.zeros(len(hyp.kind))
+        best: tuple[float, Match | None] = (-math.inf, None)
+        for imp in impacts:
+            ll, m = self._impact(imp, dyn_c, r_weights, floor_kn, speed, ratio, mismatch)
+            total += ll
+            if imp.dynamic_pad_force_n > best[0]:
+                best = (imp.dynamic_pad_force_n, m)
+        return total, f_hyp_c, best[1]
 
     def _combine(
-        self, parts: list[tuple[float, FloatArray, FloatArray, Match | None]], notes: list[str]
+        self,
+        parts: list[tuple[float, FloatArray, FloatArray, Match | None]],
+        notes: list[str],
+        speed_kmh: float,
     ) -> WheelEstimate:
-        """One estimate from the posteriors at several grid nodes (weights sum to 1): the
-        quantile functions of the height are averaged with the weights."""
+        """One estimate from the posteriors at several grid nodes (weights sum to 1; with
+        quadratic load interpolation some are negative): the quantile functions of the height
+        are combined with the weights (geometrically with ``load_interpolation = "log"``)."""
         hyp, cfg = self.hyp, self.config
         levels = np.linspace(0.0, 1.0, 1001)
-        quant = np.zeros_like(levels)
+        quants = []
+        weights = []
         p_kind = {"healthy": 0.0, "scale": 0.0, "flat": 0.0}
         force = 0.0
         residual = 0.0
         kinds = np.array(hyp.kind)
-        best_w, match = -1.0, None
+        best_w, match = -math.inf, None
         for weight, loglik, f_hyp, m in parts:
             lp = loglik + hyp.log_prior
             w = np.exp(lp - lp.max())
@@ -570,15 +672,28 @@ class Estimator:
             for k in p_kind:
                 p_kind[k] += weight * float(w[kinds == k].sum())
             edges, cdf = _cdf(hyp.height, w, cfg.height_step_mm)
-            quant += weight * np.interp(levels, cdf, edges)
+            quants.append(np.interp(levels, cdf, edges))
+            weights.append(weight)
             force += weight * float(w @ f_hyp)
             if m is not None:
                 residual += weight * m.residual
                 if weight > best_w:
                     best_w, match = weight, m
+        q = np.array(quants)
+        wts = np.array(weights)[:, None]
+        quant = (wts * q).sum(axis=0)
+        if cfg.load_interpolation == "log":
+            positive = np.all(q > 0, axis=0)
+            logq = np.log(np.where(positive, q, 1.0))
+            quant = np.where(positive, np.exp((wts * logq).sum(axis=0)), quant)
+        p_kind = {k: min(1.0, max(0.0, v)) for k, v in p_kind.items()}
+        total = sum(p_kind.values())
+        p_kind = {k: v / total for k, v in p_kind.items()} if total > 0 else p_kind
+        residual = max(0.0, residual)
+        quant = np.maximum(quant, 0.0)
         edges = np.maximum.accumulate(quant)
         cdf = levels
-        return self._summarise_cdf(edges, cdf, p_kind, force, match, residual, notes)
+        return self._summarise_cdf(edges, cdf, p_kind, force, match, residual, notes, speed_kmh)
 
     def _radius_weights(self, radius_m: float | None) -> FloatArray:
         radii = self.model.radii
@@ -738,6 +853,7 @@ class Estimator:
         match: Match | None,
         residual: float | None,
         notes: list[str],
+        speed_kmh: float,
     ) -> WheelEstimate:
         hyp, cfg = self.hyp, self.config
         lp = loglik + hyp.log_prior
@@ -746,7 +862,9 @@ class Estimator:
         kinds = np.array(hyp.kind)
         p_kind = {k: float(w[kinds == k].sum()) for k in ("healthy", "scale", "flat")}
         edges, cdf = _cdf(hyp.height, w, cfg.height_step_mm)
-        return self._summarise_cdf(edges, cdf, p_kind, float(w @ f_hyp), match, residual, notes)
+        return self._summarise_cdf(
+            edges, cdf, p_kind, float(w @ f_hyp), match, residual, notes, speed_kmh
+        )
 
     def _summarise_cdf(
         self,
@@ -757,8 +875,10 @@ class Estimator:
         match: Match | None,
         residual: float | None,
         notes: list[str],
+        speed_kmh: float,
     ) -> WheelEstimate:
         cfg, model = self.config, self.model
+        edges, cdf = with_discrepancy(edges, cdf, speed_kmh, cfg)
 
         def quantile(q: float) -> float:
             return float(np.interp(q, cdf, edges))
@@ -834,6 +954,48 @@ def _cdf(heights: FloatArray, weights: FloatArray, step: float) -> tuple[FloatAr
     # np.interp on cdf needs increasing x: nudge flat stretches
     c = np.maximum.accumulate(c + 1e-12 * np.arange(len(c)))
     return e, c
+
+
+def cdf_at(edges: FloatArray, cdf: FloatArray, x: FloatArray) -> FloatArray:
+    """A piecewise-linear CDF (``edges`` non-decreasing, a repeated edge a jump) at ``x``: the
+    mass at or below each x."""
+    x = np.asarray(x, dtype=float)
+    i = np.searchsorted(edges, x, side="right")
+    inner = (i > 0) & (i < len(edges))
+    j = np.clip(i, 1, len(edges) - 1)
+    e0, e1 = edges[j - 1], edges[j]
+    span = np.where(e1 > e0, e1 - e0, 1.0)
+    t = np.where(e1 > e0, (x - e0) / span, 1.0)
+    mid = cdf[j - 1] + (cdf[j] - cdf[j - 1]) * np.clip(t, 0.0, 1.0)
+    return np.where(inner, mid, np.where(i == 0, 0.0, cdf[-1]))
+
+
+def with_discrepancy(
+    edges: FloatArray, cdf: FloatArray, speed_kmh: float, cfg: EstimateConfig
+) -> tuple[FloatArray, FloatArray]:
+    """The height distribution with the model discrepancy added (Kennedy & O'Hagan 2001,
+    doi:10.1111/1467-9868.00294, in height): a defect whose library height is h' has the true
+    height h = h' + δ, δ ~ N(0, σ_δ(h', v)²) (``EstimateConfig.discrepancy_sigma_mm``), truncated
+    to h ≥ 0. The mass at 0 (a healthy wheel: no defect, so no defect height to be wrong about)
+    is kept. Returns the new (edges, cdf) on a grid of ``discrepancy_step_mm``."""
+    if cfg.discrepancy_mm <= 0 and cfg.discrepancy_relative <= 0:
+        return edges, cdf
+    step = cfg.discrepancy_step_mm
+    top = float(edges[-1])
+    p0 = float(cdf_at(edges, cdf, np.array([0.0]))[0])
+    n_in = max(1, int(math.ceil(top / step)))
+    b_in = np.arange(n_in + 1) * step
+    mass = np.diff(cdf_at(edges, cdf, b_in))
+    centre = 0.5 * (b_in[1:] + b_in[:-1])
+    sig = np.maximum(cfg.discrepancy_sigma_mm(centre, speed_kmh), 1e-6)
+    n_out = n_in + int(math.ceil(5.0 * float(sig.max()) / step)) + 1
+    b_out = np.arange(n_out + 1) * step
+    phi = ndtr((b_out[:, None] - centre[None, :]) / sig[None, :])  # (out edges, in bins)
+    kernel = np.diff(phi, axis=0) / np.maximum(1.0 - phi[0][None, :], 1e-12)
+    out = kernel @ mass
+    new_cdf = p0 + np.concatenate([[0.0], np.cumsum(out)])
+    new_cdf = np.minimum(np.maximum.accumulate(new_cdf + 1e-12 * np.arange(len(new_cdf))), 1.0)
+    return b_out, new_cdf
 
 
 def estimate_pass(
