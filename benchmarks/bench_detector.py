@@ -26,6 +26,11 @@ not depend on the dynamic part. It prints the wall and CPU time of ``analyse`` (
 one core; on a shared machine the CPU time is the figure to read) and the errors of axle count,
 speed and loads against the known train.
 
+**Calibration set**: the same generator with other seeds (``CALIBRATION_SEED``; ``--calibration``
+prints its figures). The estimator's model-discrepancy term is calibrated on it by
+``benchmarks/calibrate_discrepancy.py``, and so were the choices of docs/detector.md ("Speed and
+load", "An open top"); nothing is tuned on the test set.
+
 Issue 8's second figure (the smallest scale detected in ≥ 95 % of cases per speed band, no
 impact on a healthy train on rough track) is ``benchmarks/bench_detection.py``.
 """
@@ -221,7 +226,9 @@ def bench_assessment(args: argparse.Namespace) -> None:
     )
     est = estimator(library)
     print(f"\nassessment test set: library {est.version} ({library})")
-    passes, synth_s, skipped = synthesise_set(args.passes, args.out)
+    if args.calibration:
+        print("  the CALIBRATION set (seeds from 3025), not the test set")
+    passes, synth_s, skipped = synthesise_set(args.passes, args.out, calibration=args.calibration)
     if synth_s:
         print(
             f"  synthesis {synth_s:.0f} s for {len(passes)} passes; the 10-pass set would take "
@@ -257,6 +264,11 @@ def main() -> None:
     ap.add_argument("--library", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=Path("bench-detector-set"))
     ap.add_argument("--no-assessment", action="store_true")
+    ap.add_argument(
+        "--calibration",
+        action="store_true",
+        help="the calibration set instead of the test set (what calibrate_discrepancy.py uses)",
+    )
     args = ap.parse_args()
     p, loads, v = sixty_axle_pass()
     analyse(p)  # warm up (imports, caches)

@@ -86,11 +86,23 @@ class EstimateConfig:
     detection_min_dynamic_n: float = AnalysisConfig().impact_min_dynamic_n
     reach_bays: float = AnalysisConfig().impact_reach_bays
     load_interpolation: str = "linear"
-    """How the posteriors made at the grid loads around the wheel's are combined (their height
-    quantile functions): ``linear`` (the two loads around it, linear in load), ``quadratic``
-    (Lagrange through the three nearest grid loads) or ``log`` (the two around it, the heights
-    combined geometrically, linear in log load: exact when a strike scales as h × load^α)."""
-    height_extension_mm: float = 0.0
+    """How the wheel's load is placed between the library's grid loads: the posteriors made at
+    the grid loads around it are combined (their height quantile functions) — ``linear`` (the
+    two loads around it, linear in load), ``quadratic`` (Lagrange through the three nearest
+    grid loads) or ``log`` (the two around it, the heights combined geometrically, linear in
+    log load: exact when a strike scales as h × load^α) — or the signatures of the two grid
+    loads around it are interpolated before matching (``signature``: linear in load;
+    ``signature-log``: linear in log load)."""
+    speed_interpolation: str = "log"
+    """Weights of the two grid speeds around the wheel's: ``linear`` in speed or ``log``
+    (linear in log speed)."""
+    height_combination: str = "geometric"
+    """How the height quantile functions of the nodes are combined with their weights:
+    ``arithmetic`` (a weighted mean) or ``geometric`` (a weighted mean of log heights where
+    every node's quantile is above 0, else arithmetic). Geometric is exact when a strike's
+    size scales as h × f(v, P) with log f linear in the weights' variable: the heights that
+    explain one strike at two nodes then differ by a factor, not by an offset."""
+    height_extension_mm: float = 0.25
     """The height prior is open above the library's highest scale: it continues, with the same
     density, this far beyond it, the signatures extrapolated linearly from the library's two
     highest heights [mm]. The report says when the interval reaches past the library's top."""
@@ -109,10 +121,12 @@ class EstimateConfig:
     discrepancy_step_mm: float = 0.01
     """Grid on which the height distribution is convolved with the discrepancy [mm]."""
 
-    def discrepancy_sigma_mm(self, height_mm: FloatArray, speed_kmh: float) -> FloatArray:
-        """σ_δ of the model discrepancy at these heights and this speed [mm]."""
+    def discrepancy_sigma_mm(
+        self, height_mm: FloatArray, speed_kmh: float | FloatArray
+    ) -> FloatArray:
+        """σ_δ of the model discrepancy at these heights and speeds (broadcast) [mm]."""
         base = np.hypot(self.discrepancy_mm, self.discrepancy_relative * np.asarray(height_mm))
-        excess = max(0.0, speed_kmh - self.discrepancy_speed_ref_kmh) / 100.0
+        excess = np.maximum(0.0, np.asarray(speed_kmh) - self.discrepancy_speed_ref_kmh) / 100.0
         return np.asarray(base * (1.0 + self.discrepancy_speed * excess))
 
 
@@ -411,14 +425,20 @@ class LibraryModel:
         hf = mix(self.healthy_force[None])[0]
         return dyn, force, det, hf
 
-    def at_node(self, iv: int, il: int, speed_kmh: float) -> tuple[np.ndarray, np.ndarray]:
-        """Dynamic signatures (c, r, p, K, S) at grid speed ``iv`` and load ``il``, smoothed
-        like the analysis's at ``speed_kmh``, and their peak contact forces (c, r, p)."""
-        dyn = self.dynamic[:, :, il, iv]
+    def at_node(
+        self, iv: int, il: int | Sequence[tuple[int, float]], speed_kmh: float
+    ) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+        """Dynamic signatures (c, r, p, K, S) at grid speed ``iv`` and load ``il`` (or the mix
+        of grid loads ``[(il, weight), …]``), smoothed like the analysis's at ``speed_kmh``,
+        their peak contact forces (c, r, p) and the healthy peak force (r, p)."""
+        mix = [(il, 1.0)] if isinstance(il, int | np.integer) else list(il)
+        dyn = sum(w * self.dynamic[:, :, i, iv] for i, w in mix)
+        force = sum(w * self.force[:, :, i, iv] for i, w in mix)
+        healthy = sum(w * self.healthy_force[:, i, iv] for i, w in mix)
         sigma = speed_kmh / 3.6 * self.config.smooth_s / self.dxi
         if sigma > 0.3:
             dyn = gaussian_filter1d(dyn, sigma, axis=-1)
-        return dyn, self.force[:, :, il, iv]
+        return np.asarray(dyn), np.asarray(force), np.asarray(healthy)
 
     def peak_force_kn(self, load_kn: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The largest peak contact force over lengths, radii and positions at this load, by
@@ -606,14 +626,22 @@ class Estimator:
         parts = [(weight, *self.node_part(iv, il, *ctx)) for (iv, il), weight in nodes.items()]
         return self._combine(parts, notes, speed)
 
-    def node_weights(self, speed_kmh: float, load_kn: float) -> dict[tuple[int, int], float]:
-        """The grid nodes (speed index, load index) whose posteriors make the wheel's, with
+    def node_weights(self, speed_kmh: float, load_kn: float) -> dict[tuple[int, Any], float]:
+        """The nodes (speed index, load index, or for the ``signature*`` load interpolations
+        the grid loads' weights in the signatures) whose posteriors make the wheel's, with
         their weights: linear in speed, and in load as ``load_interpolation`` says."""
-        model = self.model
-        va, vb, wv = _bracket(model.speeds, speed_kmh)
-        by_load = load_weights(model.loads, load_kn, self.config.load_interpolation)
-        corners: dict[tuple[int, int], float] = {}
-        for iv, fv in ((va, 1 - wv), (vb, wv)):
+        model, method = self.model, self.config.load_interpolation
+        by_speed = load_weights(model.speeds, speed_kmh, self.config.speed_interpolation)
+        corners: dict[tuple[int, Any], float] = {}
+        if method.startswith("signature"):
+            inner = "log" if method == "signature-log" else "linear"
+            mixed = tuple(load_weights(model.loads, load_kn, inner))
+            for iv, fv in by_speed:
+                if fv != 0:
+                    corners[(iv, mixed)] = corners.get((iv, mixed), 0.0) + fv
+            return corners
+        by_load = load_weights(model.loads, load_kn, method)
+        for iv, fv in by_speed:
             for il, fl in by_load:
                 if fv != 0 and fl != 0:
                     corners[(iv, il)] = corners.get((iv, il), 0.0) + fv * fl
@@ -622,7 +650,7 @@ class Estimator:
     def node_part(
         self,
         iv: int,
-        il: int,
+        il: int | Sequence[tuple[int, float]],
         impacts: Sequence[Impact],
         r_weights: FloatArray,
         floor_kn: float,
@@ -634,8 +662,8 @@ class Estimator:
         wheel's impacts, each hypothesis's peak contact force there, and the best match of the
         strongest impact."""
         model, hyp = self.model, self.hyp
-        dyn_c, force_c = model.at_node(iv, il, speed)
-        hf_c = float((r_weights[:, None] * model.healthy_force[:, il, iv]).sum(axis=0).mean())
+        dyn_c, force_c, healthy_c = model.at_node(iv, il, speed)
+        hf_c = float((r_weights[:, None] * healthy_c).sum(axis=0).mean())
         f_c = np.einsum("r,crp->c", r_weights, force_c) / force_c.shape[2]
         f_hyp_c = hyp.mix @ f_c + (1 - hyp.mix.sum(axis=1)) * hf_c
         total = np.zeros(len(hyp.kind))
@@ -682,7 +710,7 @@ class Estimator:
         q = np.array(quants)
         wts = np.array(weights)[:, None]
         quant = (wts * q).sum(axis=0)
-        if cfg.load_interpolation == "log":
+        if cfg.height_combination == "geometric" or cfg.load_interpolation == "log":
             positive = np.all(q > 0, axis=0)
             logq = np.log(np.where(positive, q, 1.0))
             quant = np.where(positive, np.exp((wts * logq).sum(axis=0)), quant)

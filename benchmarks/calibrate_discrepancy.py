@@ -1,0 +1,159 @@
+"""Calibrate the estimate's model-discrepancy term (σ₀, κ, γ) on the CALIBRATION set.
+
+    python benchmarks/calibrate_discrepancy.py --passes 10 \
+        --out ~/.cache/scalewatch/bench-detector-calibration
+
+The calibration set is benchmarks/bench_detector.py's generator with other seeds
+(``CALIBRATION_SEED`` = 3025, 3026, …; the test set's are 2025, 2026, …): the same kind of
+trains, speeds, loads, scales, flats, sensor errors and ±15 % track, none of the test set's
+wheels. ``--out`` keeps its synthesised passes and reuses them.
+
+Every pass is assessed with the estimator's settings but the discrepancy term switched off; each
+scaled wheel that the estimate reports as a defect (scale or flat, not ``unknown``) gives a
+record: its height posterior on a 0.01 mm grid and its true height
+(:func:`detector.calibration.record`). The term's parameters are the maximum-likelihood ones on
+those records (:func:`detector.calibration.fit_discrepancy`), rounded to two significant digits
+(what the estimator's config carries: a library rebuild that moves signatures by 1e-4 must not
+move them). ``--records FILE`` writes the records (.npz) and ``--json FILE`` the result, so that
+tests/test_calibration.py can fit them again and check the config's defaults.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_detector import CALIBRATION_SEED, TEST_LIBRARY, synthesise_set
+
+from detector import analyse
+from detector.assessment import assess_analysis
+from detector.calibration import (
+    PARAMETERS,
+    Record,
+    coverage,
+    fit_discrepancy,
+    log_likelihood,
+    record,
+    rounded,
+    save_records,
+)
+from detector.estimate import EstimateConfig, Estimator, WheelEstimate
+from detector.recording import read_pass
+from detector.scoring import pair
+
+SPEED_BANDS = ((0.0, 50.0), (50.0, 80.0), (80.0, 100.0), (100.0, 200.0))
+
+
+class _Recording(Estimator):
+    """An estimator that keeps every estimate it makes (by wheel)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.made: dict[tuple[int, int, str], WheelEstimate] = {}
+
+    def estimate(self, wheel: Any, analysis: Any, *, radius_m: float | None = None) -> Any:
+        e = super().estimate(wheel, analysis, radius_m=radius_m)
+        self.made[(wheel.vehicle, wheel.axle, wheel.side)] = e
+        return e
+
+
+def collect(passes: list[Path], est: _Recording) -> list[Record]:
+    records: list[Record] = []
+    for path in passes:
+        a = analyse(read_pass(path))
+        est.made.clear()
+        rows = assess_analysis(a, library=est)
+        truth = json.loads(path.with_suffix(".json").read_text())
+        for w in pair(rows, truth):
+            e = est.made.get((w.row["vehicle"], w.row["axle"], w.row["side"]))
+            if w.kind != "scale" or e is None or w.row["level"] == "unknown":
+                continue
+            if w.row["defect"] not in ("scale", "flat"):
+                continue
+            records.append(record(e, float(w.row["speed_kmh"]), w.true_height))
+        print(f"  {path.stem}: {len(records)} records so far", flush=True)
+    return records
+
+
+def by_speed(records: list[Record], cfg: EstimateConfig) -> str:
+    out = []
+    for lo, hi in SPEED_BANDS:
+        sel = [r for r in records if lo <= r.speed_kmh < hi]
+        if sel:
+            out.append(f"{lo:g}–{hi:g} km/h {coverage(sel, cfg)[0]:.1%} (n {len(sel)})")
+    return ", ".join(out)
+
+
+def main() -> None:
+    from simulator.library import DEFAULT_LIBRARY, load_library
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--passes", type=int, default=10, help="passes of the calibration set")
+    ap.add_argument("--library", type=Path, default=None)
+    ap.add_argument("--out", type=Path, default=Path("bench-detector-calibration"))
+    ap.add_argument("--records", type=Path, default=None, help="write the records (.npz)")
+    ap.add_argument("--json", type=Path, default=None, help="write the result (.json)")
+    args = ap.parse_args()
+    library = args.library or (
+        DEFAULT_LIBRARY if (DEFAULT_LIBRARY / "manifest.json").exists() else TEST_LIBRARY
+    )
+    base = EstimateConfig()
+    raw = replace(base, discrepancy_mm=0.0, discrepancy_relative=0.0, discrepancy_speed=0.0)
+    est = _Recording(load_library(library), raw)
+    print(f"calibration set (seeds from {CALIBRATION_SEED}), library {est.version}")
+    passes, _, skipped = synthesise_set(args.passes, args.out, calibration=True)
+    records = collect(passes, est)
+    print(f"{len(records)} records from {len(passes)} passes ({skipped} seeds skipped)")
+    fit = fit_discrepancy(records, raw)
+    chosen = {k: rounded(v) for k, v in fit.items()}
+    cfg = replace(raw, **chosen)
+    cov0, _ = coverage(records, raw)
+    cov1, _ = coverage(records, cfg)
+    print("maximum likelihood: " + ", ".join(f"{k} = {v:.4g}" for k, v in fit.items()))
+    print("rounded (the config's): " + ", ".join(f"{k} = {v:g}" for k, v in chosen.items()))
+    print(f"log-likelihood: {log_likelihood(records, raw):.1f} without, "
+          f"{log_likelihood(records, cfg):.1f} with the term")  # fmt: skip
+    print(f"90 % coverage on the calibration records: {cov0:.1%} without, {cov1:.1%} with")
+    print(f"  by speed without: {by_speed(records, raw)}")
+    print(f"  by speed with:    {by_speed(records, cfg)}")
+    sig = cfg.discrepancy_sigma_mm(np.array([0.5, 1.0, 2.0, 3.0]), 60.0)
+    print("σ_δ at 60 km/h for 0.5 / 1 / 2 / 3 mm: " + " / ".join(f"{s:.3f}" for s in sig))
+    defaults = {k: getattr(base, k) for k in PARAMETERS}
+    if defaults != chosen:
+        print(f"NOTE: EstimateConfig's defaults {defaults} differ from this calibration")
+    if args.records:
+        save_records(str(args.records), records)
+    if args.json:
+        result = {
+            "calibration_seed": CALIBRATION_SEED,
+            "passes": len(passes),
+            "records": len(records),
+            "library": est.version,
+            "fixed": {
+                "discrepancy_speed_ref_kmh": raw.discrepancy_speed_ref_kmh,
+                "load_interpolation": raw.load_interpolation,
+                "height_extension_mm": raw.height_extension_mm,
+            },
+            "maximum_likelihood": fit,
+            "parameters": chosen,
+            "coverage_without": cov0,
+            "coverage_with": cov1,
+        }
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,188 @@
+"""Calibration of the estimate's model-discrepancy term on a calibration set.
+
+The library match gives a posterior over the height that carries the measurement noise only;
+the station's track (±15 %), radii and lengths between the library's, and the interpolation
+between its grid points add an error that it does not see. Following Kennedy & O'Hagan (2001),
+"Bayesian calibration of computer models", J. R. Stat. Soc. B 63(3), 425–464,
+doi:10.1111/1467-9868.00294, that error is a discrepancy term: the true height of a defect is
+the library's height plus δ ~ N(0, σ_δ(h, v)²) with
+
+    σ_δ(h, v) = √(σ₀² + (κ h)²) × (1 + γ max(0, v − v_ref) / 100 km/h)
+
+(``EstimateConfig.discrepancy_sigma_mm``), and its parameters (σ₀, κ, γ) are estimated by
+maximum likelihood (the plug-in estimate of Kennedy & O'Hagan's section 4.5) from wheels of known
+height: each wheel's posterior without the term, convolved with it, evaluated at the true
+height. The data are a *calibration set* made with other seeds than the test set's
+(benchmarks/calibrate_discrepancy.py); nothing is fitted on the test set.
+
+Only wheels that the estimate reports as defective (scale or flat) enter the fit: the term is
+the error of a defect's height, and a wheel reported healthy has no such height (its mass at 0
+is kept as it is). A small uniform outlier share (``outlier``) keeps one wheel that nothing
+explains from setting the width for all.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+from scipy.special import ndtr
+
+from detector.estimate import EstimateConfig, WheelEstimate, cdf_at, with_discrepancy
+
+FloatArray = NDArray[np.float64]
+
+PARAMETERS = ("discrepancy_mm", "discrepancy_relative", "discrepancy_speed")
+
+
+@dataclass(frozen=True)
+class Record:
+    """One calibration wheel: its posterior without the discrepancy term on a grid, and truth.
+
+    ``mass`` is the posterior mass in the bins [k·step, (k+1)·step) of the height (above 0);
+    ``p0`` the mass at 0 (healthy)."""
+
+    speed_kmh: float
+    true_mm: float
+    p0: float
+    mass: FloatArray
+    step_mm: float
+
+    @property
+    def centres(self) -> FloatArray:
+        return (np.arange(len(self.mass)) + 0.5) * self.step_mm
+
+
+def record(
+    estimate: WheelEstimate, speed_kmh: float, true_mm: float, step_mm: float = 0.01
+) -> Record:
+    """A calibration record of an estimate made *without* the discrepancy term."""
+    if estimate._cdf is None:
+        raise ValueError("record: the estimate carries no distribution")
+    edges, cdf = estimate._cdf
+    n = max(1, int(math.ceil(float(edges[-1]) / step_mm)))
+    b = np.arange(n + 1) * step_mm
+    c = cdf_at(edges, cdf, b)
+    return Record(float(speed_kmh), float(true_mm), float(c[0]), np.diff(c), step_mm)
+
+
+def rounded(x: float, digits: int = 2) -> float:
+    """``x`` to ``digits`` significant digits (what the estimator's config carries: a library
+    rebuild that moves signatures by 1e-4 must not move it)."""
+    if x == 0 or not math.isfinite(x):
+        return 0.0
+    return round(x, digits - 1 - int(math.floor(math.log10(abs(x)))))
+
+
+def _stack(records: Sequence[Record]) -> tuple[FloatArray, ...]:
+    """The records as arrays: masses (n × bins, zero-padded), bin centres, speeds, truths,
+    defect shares."""
+    n_b = max(len(r.mass) for r in records)
+    step = records[0].step_mm
+    if any(abs(r.step_mm - step) > 1e-12 for r in records):
+        raise ValueError("records: one grid step for all")
+    mass = np.zeros((len(records), n_b))
+    for i, r in enumerate(records):
+        mass[i, : len(r.mass)] = r.mass
+    centres = (np.arange(n_b) + 0.5) * step
+    speed = np.array([r.speed_kmh for r in records])
+    true = np.array([r.true_mm for r in records])
+    cont = np.maximum(1e-12, 1.0 - np.array([r.p0 for r in records]))
+    return mass, centres, speed, true, cont
+
+
+def log_likelihood(
+    records: Sequence[Record] | tuple[FloatArray, ...],
+    cfg: EstimateConfig,
+    outlier: float = 0.02,
+    top_mm: float = 4.0,
+) -> float:
+    """Σ log of each record's true height's density under its posterior with the discrepancy
+    term of ``cfg`` (the same convolution as :func:`detector.estimate.with_discrepancy`, on
+    the record's grid), mixed with a uniform outlier share over 0 … ``top_mm``. The density is
+    that of the defect part (the term applies to a defect's height, not to a healthy wheel)."""
+    mass, g, speed, true, cont = records if isinstance(records, tuple) else _stack(records)
+    sig = np.maximum(cfg.discrepancy_sigma_mm(g[None, :], speed[:, None]), 1e-6)
+    norm = np.maximum(1.0 - ndtr(-g[None, :] / sig), 1e-12)
+    z = (true[:, None] - g[None, :]) / sig
+    dens = np.exp(-0.5 * z * z) / (math.sqrt(2 * math.pi) * sig * norm)
+    p = (mass * dens).sum(axis=1) / cont
+    return float(np.log((1 - outlier) * p + outlier / top_mm).sum())
+
+
+def fit_discrepancy(
+    records: Sequence[Record],
+    base: EstimateConfig | None = None,
+    *,
+    outlier: float = 0.02,
+    start: tuple[float, float, float] = (0.05, 0.05, 0.5),
+) -> dict[str, float]:
+    """Maximum-likelihood (σ₀, κ, γ) of the discrepancy term on ``records`` (Nelder–Mead on
+    their logarithms; deterministic). Returns the ``EstimateConfig`` fields by name."""
+    base = base or EstimateConfig()
+    if not records:
+        raise ValueError("fit_discrepancy: no records")
+
+    def cfg_of(x: FloatArray) -> EstimateConfig:
+        s0, k, g = np.exp(x)
+        values = {"discrepancy_mm": s0, "discrepancy_relative": k, "discrepancy_speed": g}
+        return replace(base, **{n: float(v) for n, v in values.items()})
+
+    stacked = _stack(records)
+
+    def neg(x: FloatArray) -> float:
+        return -log_likelihood(stacked, cfg_of(x), outlier)
+
+    x0 = np.log(np.maximum(np.array(start, dtype=float), 1e-4))
+    res = minimize(neg, x0, method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-3})
+    best = cfg_of(res.x)
+    return {name: float(getattr(best, name)) for name in PARAMETERS}
+
+
+def coverage(
+    records: Sequence[Record], cfg: EstimateConfig, level: float = 0.9
+) -> tuple[float, FloatArray]:
+    """Share of records whose true height lies in the central ``level`` interval of the
+    posterior with the discrepancy term (exactly as the estimate reports it), and each
+    record's interval (n × 2) [mm]."""
+    lo_q, hi_q = (1 - level) / 2, 1 - (1 - level) / 2
+    inside, out = [], []
+    for r in records:
+        edges = np.arange(len(r.mass) + 1) * r.step_mm
+        cdf = r.p0 + np.concatenate([[0.0], np.cumsum(r.mass)])
+        cdf = np.maximum.accumulate(cdf + 1e-12 * np.arange(len(cdf)))
+        e, c = with_discrepancy(edges, cdf, r.speed_kmh, cfg)
+        lo, mid, hi = (float(np.interp(q, c, e)) for q in (lo_q, 0.5, hi_q))
+        lo, hi = min(lo, mid), max(hi, mid)
+        out.append((lo, hi))
+        inside.append(lo <= r.true_mm <= hi)
+    return float(np.mean(inside)) if inside else math.nan, np.array(out)
+
+
+def save_records(path: str, records: Sequence[Record]) -> None:
+    """The records as one compressed .npz (ragged masses concatenated)."""
+    np.savez_compressed(
+        path,
+        speed_kmh=np.array([r.speed_kmh for r in records]),
+        true_mm=np.array([r.true_mm for r in records]),
+        p0=np.array([r.p0 for r in records]),
+        step_mm=np.array([r.step_mm for r in records]),
+        lengths=np.array([len(r.mass) for r in records]),
+        mass=np.concatenate([r.mass for r in records]) if records else np.zeros(0),
+    )
+
+
+def load_records(path: str) -> list[Record]:
+    with np.load(path) as z:
+        ends = np.cumsum(z["lengths"])
+        starts = ends - z["lengths"]
+        return [
+            Record(float(v), float(t), float(p), z["mass"][a:b].astype(float), float(s))
+            for v, t, p, s, a, b in zip(
+                z["speed_kmh"], z["true_mm"], z["p0"], z["step_mm"], starts, ends, strict=True
+            )
+        ]
