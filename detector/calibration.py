@@ -54,7 +54,7 @@ class Record:
 
     @property
     def centres(self) -> FloatArray:
-        return (np.arange(len(self.mass)) + 0.5) * self.step_mm
+        return (np.arange(len(self.mass), dtype=np.float64) + 0.5) * self.step_mm
 
 
 def record(
@@ -65,7 +65,7 @@ def record(
         raise ValueError("record: the estimate carries no distribution")
     edges, cdf = estimate._cdf
     n = max(1, int(math.ceil(float(edges[-1]) / step_mm)))
-    b = np.arange(n + 1) * step_mm
+    b = np.arange(n + 1, dtype=np.float64) * step_mm
     c = cdf_at(edges, cdf, b)
     return Record(float(speed_kmh), float(true_mm), float(c[0]), np.diff(c), step_mm)
 
@@ -88,10 +88,10 @@ def _stack(records: Sequence[Record]) -> tuple[FloatArray, ...]:
     mass = np.zeros((len(records), n_b))
     for i, r in enumerate(records):
         mass[i, : len(r.mass)] = r.mass
-    centres = (np.arange(n_b) + 0.5) * step
-    speed = np.array([r.speed_kmh for r in records])
-    true = np.array([r.true_mm for r in records])
-    cont = np.maximum(1e-12, 1.0 - np.array([r.p0 for r in records]))
+    centres = (np.arange(n_b, dtype=np.float64) + 0.5) * step
+    speed = np.array([r.speed_kmh for r in records], dtype=np.float64)
+    true = np.array([r.true_mm for r in records], dtype=np.float64)
+    cont = np.maximum(1e-12, 1.0 - np.array([r.p0 for r in records], dtype=np.float64))
     return mass, centres, speed, true, cont
 
 
@@ -129,8 +129,12 @@ def fit_discrepancy(
 
     def cfg_of(x: FloatArray) -> EstimateConfig:
         s0, k, g = np.exp(x)
-        values = {"discrepancy_mm": s0, "discrepancy_relative": k, "discrepancy_speed": g}
-        return replace(base, **{n: float(v) for n, v in values.items()})
+        return replace(
+            base,
+            discrepancy_mm=float(s0),
+            discrepancy_relative=float(k),
+            discrepancy_speed=float(g),
+        )
 
     stacked = _stack(records)
 
@@ -152,7 +156,7 @@ def coverage(
     lo_q, hi_q = (1 - level) / 2, 1 - (1 - level) / 2
     inside, out = [], []
     for r in records:
-        edges = np.arange(len(r.mass) + 1) * r.step_mm
+        edges = np.arange(len(r.mass) + 1, dtype=np.float64) * r.step_mm
         cdf = r.p0 + np.concatenate([[0.0], np.cumsum(r.mass)])
         cdf = np.maximum.accumulate(cdf + 1e-12 * np.arange(len(cdf)))
         e, c = with_discrepancy(edges, cdf, r.speed_kmh, cfg)

@@ -1012,12 +1012,12 @@ def with_discrepancy(
     top = float(edges[-1])
     p0 = float(cdf_at(edges, cdf, np.array([0.0]))[0])
     n_in = max(1, int(math.ceil(top / step)))
-    b_in = np.arange(n_in + 1) * step
+    b_in = np.arange(n_in + 1, dtype=np.float64) * step
     mass = np.diff(cdf_at(edges, cdf, b_in))
     centre = 0.5 * (b_in[1:] + b_in[:-1])
     sig = np.maximum(cfg.discrepancy_sigma_mm(centre, speed_kmh), 1e-6)
     n_out = n_in + int(math.ceil(5.0 * float(sig.max()) / step)) + 1
-    b_out = np.arange(n_out + 1) * step
+    b_out = np.arange(n_out + 1, dtype=np.float64) * step
     phi = ndtr((b_out[:, None] - centre[None, :]) / sig[None, :])  # (out edges, in bins)
     kernel = np.diff(phi, axis=0) / np.maximum(1.0 - phi[0][None, :], 1e-12)
     out = kernel @ mass
