@@ -45,6 +45,8 @@ from detector.calibration import (
     Record,
     coverage,
     fit_discrepancy,
+    load_meta,
+    load_records,
     log_likelihood,
     record,
     rounded,
@@ -54,6 +56,14 @@ from detector.estimate import EstimateConfig, Estimator, WheelEstimate
 from detector.recording import read_pass
 from detector.scoring import pair
 
+SETTINGS = (
+    "discrepancy_speed_ref_kmh",
+    "load_interpolation",
+    "speed_interpolation",
+    "height_combination",
+    "height_extension_mm",
+)
+"""The estimator's settings the records depend on (a test checks them against the config)."""
 SPEED_BANDS = ((0.0, 50.0), (50.0, 80.0), (80.0, 100.0), (100.0, 200.0))
 
 
@@ -106,17 +116,35 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("bench-detector-calibration"))
     ap.add_argument("--records", type=Path, default=None, help="write the records (.npz)")
     ap.add_argument("--json", type=Path, default=None, help="write the result (.json)")
+    ap.add_argument(
+        "--from-records",
+        type=Path,
+        default=None,
+        help="fit the records of an earlier run (.npz) instead of assessing the set again",
+    )
     args = ap.parse_args()
     library = args.library or (
         DEFAULT_LIBRARY if (DEFAULT_LIBRARY / "manifest.json").exists() else TEST_LIBRARY
     )
     base = EstimateConfig()
     raw = replace(base, discrepancy_mm=0.0, discrepancy_relative=0.0, discrepancy_speed=0.0)
-    est = _Recording(load_library(library), raw)
-    print(f"calibration set (seeds from {CALIBRATION_SEED}), library {est.version}")
-    passes, _, skipped = synthesise_set(args.passes, args.out, calibration=True)
-    records = collect(passes, est)
-    print(f"{len(records)} records from {len(passes)} passes ({skipped} seeds skipped)")
+    if args.from_records:
+        records = load_records(str(args.from_records))
+        meta = load_meta(str(args.from_records))
+        print(f"{len(records)} records of {args.from_records}: {meta}")
+    else:
+        est = _Recording(load_library(library), raw)
+        print(f"calibration set (seeds from {CALIBRATION_SEED}), library {est.version}")
+        passes, _, skipped = synthesise_set(args.passes, args.out, calibration=True)
+        records = collect(passes, est)
+        print(f"{len(records)} records from {len(passes)} passes ({skipped} seeds skipped)")
+        meta = {
+            "calibration_seed": CALIBRATION_SEED,
+            "passes": len(passes),
+            "skipped": skipped,
+            "library": est.version,
+            "settings": {k: getattr(raw, k) for k in SETTINGS},
+        }
     fit = fit_discrepancy(records, raw)
     chosen = {k: rounded(v) for k, v in fit.items()}
     cfg = replace(raw, **chosen)
@@ -134,19 +162,12 @@ def main() -> None:
     defaults = {k: getattr(base, k) for k in PARAMETERS}
     if defaults != chosen:
         print(f"NOTE: EstimateConfig's defaults {defaults} differ from this calibration")
-    if args.records:
-        save_records(str(args.records), records)
+    if args.records and not args.from_records:
+        save_records(str(args.records), records, meta)
     if args.json:
         result = {
-            "calibration_seed": CALIBRATION_SEED,
-            "passes": len(passes),
+            **meta,
             "records": len(records),
-            "library": est.version,
-            "fixed": {
-                "discrepancy_speed_ref_kmh": raw.discrepancy_speed_ref_kmh,
-                "load_interpolation": raw.load_interpolation,
-                "height_extension_mm": raw.height_extension_mm,
-            },
             "maximum_likelihood": fit,
             "parameters": chosen,
             "coverage_without": cov0,

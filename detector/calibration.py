@@ -23,9 +23,11 @@ explains from setting the width for all.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -167,10 +169,12 @@ def coverage(
     return float(np.mean(inside)) if inside else math.nan, np.array(out)
 
 
-def save_records(path: str, records: Sequence[Record]) -> None:
-    """The records as one compressed .npz (ragged masses concatenated)."""
+def save_records(path: str, records: Sequence[Record], meta: dict[str, Any] | None = None) -> None:
+    """The records as one compressed .npz (ragged masses concatenated), with ``meta`` (where
+    they came from) as JSON."""
     np.savez_compressed(
         path,
+        meta=np.array(json.dumps(meta or {})),
         speed_kmh=np.array([r.speed_kmh for r in records]),
         true_mm=np.array([r.true_mm for r in records]),
         p0=np.array([r.p0 for r in records]),
@@ -178,6 +182,12 @@ def save_records(path: str, records: Sequence[Record]) -> None:
         lengths=np.array([len(r.mass) for r in records]),
         mass=np.concatenate([r.mass for r in records]) if records else np.zeros(0),
     )
+
+
+def load_meta(path: str) -> dict[str, Any]:
+    """What :func:`save_records` was given as ``meta``."""
+    with np.load(path) as z:
+        return dict(json.loads(str(z["meta"]))) if "meta" in z.files else {}
 
 
 def load_records(path: str) -> list[Record]:

@@ -145,8 +145,9 @@ def test_the_committed_calibration_gives_the_estimators_defaults() -> None:
     records, result = _committed()
     assert len(records) == result["records"] >= 100
     cfg = EstimateConfig()
-    for name, value in result["fixed"].items():
-        assert getattr(cfg, name) == value
+    # the records were made with the estimator's present settings
+    assert result["settings"] == {k: getattr(cfg, k) for k in result["settings"]}
+    assert set(result["settings"]) >= {"speed_interpolation", "height_extension_mm"}
     raw = replace(cfg, **OFF)
     fit = fit_discrepancy(records, raw)
     assert {k: rounded(v) for k, v in fit.items()} == result["parameters"]
