@@ -209,3 +209,25 @@ def test_the_height_prior_is_open_above_the_librarys_top() -> None:
     assert _hypotheses(_model(0.0)).height.max() <= top + 1e-9
     est = Estimator(model)
     assert est.hyp.height.max() == pytest.approx(top + 0.5)
+
+
+def test_the_estimators_interval_carries_the_term() -> None:
+    """On a real strike (freight-scale-1.2mm, the scaled wheel): the interval with the
+    calibrated term holds the one without it, its squared half-width grown by about
+    (1.645 σ_δ(h, v))², and the median stays where it was."""
+    from detector import analyse
+    from detector.recording import read_pass
+    from simulator.library import load_library
+
+    a = analyse(read_pass(ROOT / "tests" / "data" / "analysis" / "freight-scale-1.2mm.mcap"))
+    wheel = a.wheel(2, 3, "left")
+    library = load_library(DATA / "library-test")
+    cfg = EstimateConfig()
+    with_term = Estimator(library, cfg).estimate(wheel, a)
+    without = Estimator(library, replace(cfg, **OFF)).estimate(wheel, a)
+    assert with_term.low_mm <= without.low_mm and with_term.high_mm >= without.high_mm
+    assert with_term.height_mm == pytest.approx(without.height_mm, abs=0.02)
+    sigma = float(cfg.discrepancy_sigma_mm(np.array([without.height_mm]), wheel.speed_m_s * 3.6)[0])
+    half0 = (without.high_mm - without.low_mm) / 2
+    half1 = (with_term.high_mm - with_term.low_mm) / 2
+    assert half1**2 - half0**2 == pytest.approx((Z90 * sigma) ** 2, rel=0.35)
