@@ -1009,12 +1009,18 @@ def with_discrepancy(
     if cfg.discrepancy_mm <= 0 and cfg.discrepancy_relative <= 0:
         return edges, cdf
     step = cfg.discrepancy_step_mm
-    top = float(edges[-1])
+    # the support: beyond the height where all but 1e-7 of the mass lies nothing counts
+    i_top = min(int(np.searchsorted(cdf, cdf[-1] - 1e-7)), len(edges) - 1)
+    top = max(float(edges[i_top]), step)
     p0 = float(cdf_at(edges, cdf, np.array([0.0]))[0])
     n_in = max(1, int(math.ceil(top / step)))
     b_in = np.arange(n_in + 1, dtype=np.float64) * step
     mass = np.diff(cdf_at(edges, cdf, b_in))
-    centre = 0.5 * (b_in[1:] + b_in[:-1])
+    keep = mass > 1e-12
+    centre = (0.5 * (b_in[1:] + b_in[:-1]))[keep]
+    mass = mass[keep]
+    if not len(mass):
+        return edges, cdf
     sig = np.maximum(cfg.discrepancy_sigma_mm(centre, speed_kmh), 1e-6)
     n_out = n_in + int(math.ceil(5.0 * float(sig.max()) / step)) + 1
     b_out = np.arange(n_out + 1, dtype=np.float64) * step
