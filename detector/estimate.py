@@ -1009,14 +1009,15 @@ def with_discrepancy(
     if cfg.discrepancy_mm <= 0 and cfg.discrepancy_relative <= 0:
         return edges, cdf
     step = cfg.discrepancy_step_mm
-    # the support: beyond the height where all but 1e-7 of the mass lies nothing counts
-    i_top = min(int(np.searchsorted(cdf, cdf[-1] - 1e-7)), len(edges) - 1)
+    # the support: beyond the height below which all but 1e-6 of the mass lies, and in bins
+    # holding less than 1e-9, nothing counts (P(h > x) moves by < 1e-6)
+    i_top = min(int(np.searchsorted(cdf, cdf[-1] - 1e-6)), len(edges) - 1)
     top = max(float(edges[i_top]), step)
     p0 = float(cdf_at(edges, cdf, np.array([0.0]))[0])
     n_in = max(1, int(math.ceil(top / step)))
     b_in = np.arange(n_in + 1, dtype=np.float64) * step
     mass = np.diff(cdf_at(edges, cdf, b_in))
-    keep = mass > 1e-12
+    keep = mass > 1e-9
     centre = (0.5 * (b_in[1:] + b_in[:-1]))[keep]
     mass = mass[keep]
     if not len(mass):
