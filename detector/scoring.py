@@ -20,6 +20,8 @@ import numpy as np
 LEVELS = ("ok", "watch", "exceeds", "unknown")
 LIMITS_MM = (0.5, 1.0)
 SPEED_BANDS_KMH = ((0.0, 50.0), (50.0, 80.0), (80.0, 200.0))
+COVERAGE_BANDS_KMH = ((0.0, 50.0), (50.0, 80.0), (80.0, 100.0), (100.0, 200.0))
+"""Speed bands of the coverage (it fell above 100 km/h before the model-discrepancy term)."""
 
 
 @dataclass
@@ -68,6 +70,7 @@ class Score:
     flat_mae_mm: float | None
     healthy_mean_mm: float | None
     coverage: float | None
+    coverage_by_speed: dict[str, float | None]
     verdict_accuracy: float | None
     false_alarm_rate: float | None
     healthy_watch_rate: float | None
@@ -91,6 +94,8 @@ class Score:
             f"flat depth MAE: {f(self.flat_mae_mm)} mm",
             f"mean height reported for healthy wheels: {f(self.healthy_mean_mm)} mm",
             f"90 % interval coverage (scaled wheels): {f(self.coverage, '.1%')}",
+            "  by speed band: "
+            + ", ".join(f"{k} km/h {f(v, '.1%')}" for k, v in self.coverage_by_speed.items()),
             f"verdict (exceeds / not) accuracy: {f(self.verdict_accuracy, '.1%')}",
             f"false alarms (healthy at exceeds): {f(self.false_alarm_rate, '.2%')}",
             f"watch on healthy: {f(self.healthy_watch_rate, '.2%')}",
@@ -128,10 +133,16 @@ def score(wheels: Sequence[Wheel], limits: Mapping[str, float] | None = None) ->
             if lo <= (w.row["speed_kmh"] or 0) < hi
         ]
         by_speed[f"{lo:g}-{hi:g}"] = _mean(sel)
-    cover = [
-        w.row["height_interval_mm"][0] <= w.true_height <= w.row["height_interval_mm"][1]
-        for w in est
-    ]
+
+    def covered(w: Wheel) -> bool:
+        low, high = w.row["height_interval_mm"]
+        return bool(low <= w.true_height <= high)
+
+    cover = [covered(w) for w in est]
+    cover_by_speed: dict[str, float | None] = {}
+    for lo, hi in COVERAGE_BANDS_KMH:
+        sel = [float(covered(w)) for w in est if lo <= (w.row["speed_kmh"] or 0) < hi]
+        cover_by_speed[f"{lo:g}-{hi:g}"] = _mean(sel)
     flat_err = [
         abs(w.row["height_mm"] - w.true_height)
         for w in flats
@@ -174,6 +185,7 @@ def score(wheels: Sequence[Wheel], limits: Mapping[str, float] | None = None) ->
             [w.row["height_mm"] for w in healthy if w.row["height_mm"] is not None]
         ),
         coverage=_mean([float(c) for c in cover]),
+        coverage_by_speed=cover_by_speed,
         verdict_accuracy=_mean([float(r) for r in right]),
         false_alarm_rate=(sum(w.row["level"] == "exceeds" for w in healthy) / n_h) if n_h else None,
         healthy_watch_rate=(sum(w.row["level"] == "watch" for w in healthy) / n_h) if n_h else None,
