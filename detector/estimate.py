@@ -8,8 +8,11 @@ scale of height h and length L, a flat of length L — at the wheel's speed and 
 sensors (interpolated between the library's impact positions), for every wheel radius of the
 library (marginalised: the station does not know it). The likelihood of a hypothesis is a
 Gaussian one whose variance is the station's noise floor plus a model error, tempered for the
-correlation of neighbouring samples; with a prior, it gives a posterior over the height, and from
-it the point estimate (median), the 90 % interval, P(h > 0.5 mm) and P(h > 1.0 mm).
+correlation of neighbouring samples; with a prior, it gives a posterior over the height. A
+model-discrepancy term in height (Kennedy & O'Hagan 2001), calibrated on a calibration set
+(detector.calibration), adds what the library cannot know (the station's track, off-grid radii
+and lengths, interpolation); from the result come the point estimate (median), the 90 %
+interval, P(h > 0.5 mm) and P(h > 1.0 mm).
 docs/detector.md ("Estimate") gives the method, every setting, and how it was calibrated.
 
 A wheel without an impact is judged by what the station would have seen: the likelihood of a
