@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares
@@ -799,17 +800,20 @@ class Estimator:
         # bilinear in (position, ξ), gathered straight from the flattened (p, K, S) axes
         n_c, n_r, _, _, n_x = dyn.shape
         flat = np.ascontiguousarray(dyn, dtype=np.float32).reshape(n_c * n_r, -1)
-        wp32 = wp.astype(np.float32)[:, :, None]  # (g, J, 1)
-        wxb = wx[:, None, :]  # (g, 1, N)
-        pred = np.zeros((n_c * n_r, *wp.shape, n_s), dtype=np.float32)
-        for pi, ki, wpart in ((pa, ka, 1 - wp32), (pb, kb, wp32)):
-            base = ((pi * n_k + ki) * n_x)[:, :, None] + ia[:, None, :]  # (g, J, N)
-            for off, wpx in ((0, (1 - wxb) * wpart), (1, wxb * wpart)):
-                pred += np.take(flat, base + off, axis=1) * wpx[None]
-        pred = pred.reshape(n_c, n_r, *pred.shape[1:])  # (c, r, g, J, N)
         present = np.any(measured != 0.0, axis=0)  # samples inside the recording
         valid = ok[:, :, None] & inside[:, None, :] & present[None, None, :]
-        pred *= valid[None, None]
+        pred = np.empty((n_c * n_r, *wp.shape, n_s), dtype=np.float32)
+        _bilinear_curves(
+            flat,
+            ((pa * n_k + ka) * n_x).astype(np.int64),
+            ((pb * n_k + kb) * n_x).astype(np.int64),
+            wp.astype(np.float32),
+            ia.astype(np.int64),
+            wx,
+            valid,
+            pred,
+        )
+        pred = pred.reshape(n_c, n_r, *pred.shape[1:])  # (c, r, g, J, N)
         measured32 = measured.astype(np.float32)
         peak = float(np.abs(measured).max())
         err = cfg.model_error + mismatch
@@ -818,10 +822,17 @@ class Estimator:
 
         def loglik(curves: np.ndarray, gs: np.ndarray) -> np.ndarray:
             """Tempered log-likelihood (h, r, g) of predicted curves (h, r, g, J, N)."""
-            var = var0 + (np.float32(err) * curves) ** 2
-            r2 = (measured32 - curves) ** 2 / var
-            r2 *= valid[gs][None, None]
-            return np.asarray(-0.5 * r2.sum(axis=(-1, -2), dtype=np.float64) / temper)
+            out = np.empty(curves.shape[:3])
+            _tempered_loglik(
+                np.ascontiguousarray(curves, dtype=np.float32),
+                measured32,
+                np.ascontiguousarray(valid[gs]),
+                var0,
+                np.float32(err),
+                float(temper),
+                out,
+            )
+            return out
 
         # stage 1: the native curves (and a healthy wheel) at every alignment; keep the
         # alignments where some curve fits within 25 log units of the best
@@ -1050,3 +1061,70 @@ def select_library(analysis: PassAnalysis, estimators: Sequence[Estimator]) -> E
         raise LibraryError("no library to select from")
     peak = float(analysis.influence_line.peak)
     return min(estimators, key=lambda e: abs(math.log(peak / e.model.influence_peak)))
+
+
+@njit(cache=True)
+def _tempered_loglik(
+    curves: np.ndarray,
+    measured: np.ndarray,
+    valid: np.ndarray,
+    var0: np.float32,
+    err: np.float32,
+    temper: float,
+    out: np.ndarray,
+) -> None:
+    """out[h, r, g] = −½·Σ_{j,n} valid·(m − c)²/(var0 + (err·c)²) / temper over predicted curves
+    c = curves[h, r, g] (J, N) and the measured signature m (J, N): each term in float32, their
+    sum in float64 — the Gaussian model of :meth:`WheelEstimator._impact` in one pass, with no
+    temporary arrays (it is most of an estimate's cost)."""
+    n_h, n_r, n_g, n_j, n_n = curves.shape
+    for h in range(n_h):
+        for r in range(n_r):
+            for g in range(n_g):
+                acc = 0.0
+                for j in range(n_j):
+                    for n in range(n_n):
+                        if valid[g, j, n]:
+                            c = curves[h, r, g, j, n]
+                            e = err * c
+                            d = measured[j, n] - c
+                            acc += d * d / (var0 + e * e)
+                out[h, r, g] = -0.5 * acc / temper
+
+
+@njit(cache=True)
+def _bilinear_curves(
+    flat: np.ndarray,
+    base_a: np.ndarray,
+    base_b: np.ndarray,
+    wp: np.ndarray,
+    ia: np.ndarray,
+    wx: np.ndarray,
+    valid: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out[c, g, j, n]: the library curves ``flat`` (c, p·K·S) interpolated bilinearly between
+    the two (position, sensor) rows starting at ``base_a``/``base_b`` (g, J), weights 1 − wp
+    and wp, and between samples ia and ia + 1 (g, N), weights 1 − wx and wx; 0 where not
+    ``valid`` (g, J, N). float32, the four terms added in a fixed order."""
+    n_c, n_g, n_j, n_n = out.shape
+    one = np.float32(1.0)
+    for c in range(n_c):
+        for g in range(n_g):
+            for j in range(n_j):
+                a = base_a[g, j]
+                b = base_b[g, j]
+                w1 = wp[g, j]
+                w0 = one - w1
+                for n in range(n_n):
+                    if not valid[g, j, n]:
+                        out[c, g, j, n] = 0.0
+                        continue
+                    i = ia[g, n]
+                    x1 = wx[g, n]
+                    x0 = one - x1
+                    v = flat[c, a + i] * (x0 * w0)
+                    v += flat[c, a + i + 1] * (x1 * w0)
+                    v += flat[c, b + i] * (x0 * w1)
+                    v += flat[c, b + i + 1] * (x1 * w1)
+                    out[c, g, j, n] = v
