@@ -808,7 +808,6 @@ def simulate_family(
     cache_dir: Path | None = None,
     contact_element_length: float | None = CONTACT_ELEMENT_LENGTH,
     record_sleepers: Sequence[int] | None = None,
-    modal: ModalTrack | None = None,
     force_fork_step: int | None = None,
 ) -> list[FamilyRun]:
     """Run cases that differ only in their wheels' defects, sharing the common prefix.
@@ -820,9 +819,9 @@ def simulate_family(
     marches to the group's fork step (:func:`fork_step`), and every case of the group goes on
     from a copy of that state with its own profile, after :func:`fork_holds` has confirmed the
     fork against the prefix's rotation (a case for which it does not hold runs alone). Each
-    result equals ``simulate(case, …)``'s, bit for bit. ``modal``: the track's modes, if
-    already loaded; ``force_fork_step``: fork there instead (tests: a fork past a defect's
-    first touch must be refused). Results in the order of ``cases``.
+    result equals ``simulate(case, …)``'s, bit for bit. ``force_fork_step``: fork there
+    instead (tests: a fork past a defect's first touch must be refused). Results in the order
+    of ``cases``.
     """
     if not cases:
         return []
@@ -831,12 +830,7 @@ def simulate_family(
     reason = refusal(first)
     if reason is not None:
         raise FastPathUnsupported(reason)
-    if modal is None:
-        lead = FastSimulation.build_fast(first, cutoff_hz, cache_dir, contact_element_length)
-    else:
-        base = Simulation.build(fast_contact(first, contact_element_length))
-        lead = FastSimulation(case=base.case, model=base.model, wheels=base.wheels)
-        lead.modal, lead.cutoff_hz = modal, cutoff_hz
+    lead = FastSimulation.build_fast(first, cutoff_hz, cache_dir, contact_element_length)
     sims = [lead]
     for case in cases[1:]:
         try:

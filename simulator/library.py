@@ -746,14 +746,6 @@ def unit_key(grid: Grid, point: GridPoint, case: Case) -> tuple[Any, ...]:
     return (*cell, contact_half_length(case.contact, case.wheel))
 
 
-@functools.lru_cache(maxsize=4)
-def _modal_track(track_json: str, cutoff_hz: float) -> Any:
-    """The track's modes, read once per process (every entry of a grid runs on one track)."""
-    from simulator.reduced_track import ModalTrack
-
-    return ModalTrack.cached(TrackParams.model_validate_json(track_json), cutoff_hz)
-
-
 def compute_unit(grid_json: str, points: Sequence[GridPoint]) -> list[Entry]:
     """Build, run and extract the grid points of one unit of work (:func:`unit_key`), sharing
     the common prefix of their runs: what a worker process or a Dask worker runs. Each entry
@@ -765,14 +757,13 @@ def compute_unit(grid_json: str, points: Sequence[GridPoint]) -> list[Entry]:
 
     cases = [build_case(grid, p) for p in points]
     keys = [entry_key(c, grid) for c in cases]
-    cutoff = grid.simulator.modal_cutoff_hz
     try:
+        # the track's modes are read once per process (ModalTrack.cached keeps them)
         runs = fast.simulate_family(
             cases,
-            cutoff_hz=cutoff,
+            cutoff_hz=grid.simulator.modal_cutoff_hz,
             contact_element_length=None,
             record_sleepers=sensor_sleepers(grid, points[0]),
-            modal=_modal_track(cases[0].track.model_dump_json(), cutoff),
         )
     except Exception as exc:
         raise LibraryBuildError(

@@ -130,40 +130,6 @@ def test_scale_lifts_the_contact_and_resists_rotation_while_climbing() -> None:
     assert state.forces[1] < 0  # climbing the scale's leading flank brakes the rotation
 
 
-def test_tangent_matches_finite_differences() -> None:
-    scale = ScaleDefect(height=1e-3, length=0.1, angle=0.03)
-    sim = _simulation(wheel=WheelParams(defects=(scale,)), speed=11.0)
-    geom = sim.contact.geometry(sim.wheel_x(0.0))
-    rng = np.random.default_rng(7)
-    n = len(geom.dofs)
-    q = np.zeros(n)
-    q[0] = 2e-4
-    q[2::2] = 1e-4 * rng.uniform(0.8, 1.0, (n - 2) // 2)
-    q[3::2] = 1e-5 * rng.uniform(-1, 1, (n - 2) // 2)
-    v = np.zeros(n)
-    v[0], v[1] = 0.05, 11.0 / 0.4955
-    v[2:] = 0.01 * rng.uniform(-1, 1, n - 2)
-    c_v = 4e5
-    state = sim.contact.evaluate(geom, q, v, c_v)
-    h = 1e-9
-    for col in [0, *range(2, n)]:
-        dq = np.zeros(n)
-        dq[col] = h
-        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
-        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
-        fd = (plus - minus) / (2 * h)
-        scale_ = np.abs(state.jacobian).max()
-        np.testing.assert_allclose(state.jacobian[:, col], fd, atol=2e-4 * scale_, rtol=2e-3)
-    # the rotation column: the profile's slope and curvature come from tables, so agreement is
-    # to the table's resolution; a small step keeps the slip within the friction's linear range
-    dq = np.zeros(n)
-    dq[1] = 1e-10
-    plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
-    minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
-    fd = (plus - minus) / 2e-10
-    np.testing.assert_allclose(state.jacobian[:, 1], fd, rtol=0.01, atol=1e-3 * np.abs(fd).max())
-
-
 def _deflected_state(sim: Simulation, seed: int = 7) -> tuple[np.ndarray, np.ndarray, float]:
     """A rolling wheel on a randomly deflected, moving rail: the iterate (q, q̇) and c_v."""
     geom = sim.contact.geometry(sim.wheel_x(0.0))
@@ -177,6 +143,43 @@ def _deflected_state(sim: Simulation, seed: int = 7) -> tuple[np.ndarray, np.nda
     v[0], v[1] = 0.05, 11.0 / 0.4955
     v[2:] = 0.01 * rng.uniform(-1, 1, n - 2)
     return q, v, 4e5
+
+
+def _assert_tangent_matches_finite_differences(
+    sim: Simulation, q: np.ndarray, v: np.ndarray, c_v: float
+) -> None:
+    """Every column of the tangent but the rotation's against central differences (step 1 nm,
+    the velocities moved with it as Newmark's c_v·Δq)."""
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    state = sim.contact.evaluate(geom, q, v, c_v)
+    h = 1e-9
+    scale = np.abs(state.jacobian).max()
+    for col in [0, *range(2, len(q))]:
+        dq = np.zeros(len(q))
+        dq[col] = h
+        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
+        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
+        np.testing.assert_allclose(
+            state.jacobian[:, col], (plus - minus) / (2 * h), atol=2e-4 * scale, rtol=2e-3
+        )
+
+
+def test_tangent_matches_finite_differences() -> None:
+    scale = ScaleDefect(height=1e-3, length=0.1, angle=0.03)
+    sim = _simulation(wheel=WheelParams(defects=(scale,)), speed=11.0)
+    q, v, c_v = _deflected_state(sim)
+    _assert_tangent_matches_finite_differences(sim, q, v, c_v)
+    geom = sim.contact.geometry(sim.wheel_x(0.0))
+    state = sim.contact.evaluate(geom, q, v, c_v)
+    n = len(q)
+    # the rotation column: the profile's slope and curvature come from tables, so agreement is
+    # to the table's resolution; a small step keeps the slip within the friction's linear range
+    dq = np.zeros(n)
+    dq[1] = 1e-10
+    plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
+    minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
+    fd = (plus - minus) / 2e-10
+    np.testing.assert_allclose(state.jacobian[:, 1], fd, rtol=0.01, atol=1e-3 * np.abs(fd).max())
 
 
 def _fast_line(merge: int, wheel: WheelParams | None = None) -> Simulation:
@@ -220,19 +223,7 @@ def test_merged_elements_agree_with_fine_ones_on_a_deflected_rail() -> None:
 
 def test_merged_tangent_matches_finite_differences() -> None:
     sim = _fast_line(6)
-    geom = sim.contact.geometry(sim.wheel_x(0.0))
-    q, v, c_v = _deflected_state(sim, seed=3)
-    state = sim.contact.evaluate(geom, q, v, c_v)
-    h = 1e-9
-    scale = np.abs(state.jacobian).max()
-    for col in [0, *range(2, len(q))]:
-        dq = np.zeros(len(q))
-        dq[col] = h
-        plus = sim.contact.evaluate(geom, q + dq, v + c_v * dq, c_v).forces
-        minus = sim.contact.evaluate(geom, q - dq, v - c_v * dq, c_v).forces
-        np.testing.assert_allclose(
-            state.jacobian[:, col], (plus - minus) / (2 * h), atol=2e-4 * scale, rtol=2e-3
-        )
+    _assert_tangent_matches_finite_differences(sim, *_deflected_state(sim, seed=3))
 
 
 def test_no_merging_while_a_defect_is_under_the_line() -> None:
