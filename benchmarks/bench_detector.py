@@ -18,13 +18,19 @@ simulator/solver.py), and the set keeps it off so that its figures stay comparab
 runs would fail are skipped. By default two passes (64 wheels) run and the figures are over
 them (it says so); the synthesis time is extrapolated to the whole set.
 
-The 60-axle pass (15 loaded and empty freight wagons, 60 km/h, the station's default sensors:
-0.2 kN noise, 1 % gain error, offsets and drift) is built from the simulator's static influence
-line of the station track (simulator.station.influence_lines) — a quasi-static pass: the
-simulator's dynamic run of 30 bogies would take an hour here, and the cost of the analysis does
-not depend on the dynamic part. It prints the wall and CPU time of ``analyse`` (goal ≤ 1 s on
-one core; on a shared machine the CPU time is the figure to read) and the errors of axle count,
-speed and loads against the known train.
+The 60-axle pass of the analysis goal (15 loaded and empty freight wagons, 60 km/h, the
+station's default sensors: 0.2 kN noise, 1 % gain error, offsets and drift) is built from the
+simulator's static influence line of the station track (simulator.station.influence_lines) — a
+quasi-static pass, quick to make, with no impacts. It prints the wall and CPU time of
+``analyse`` (goal ≤ 1 s on one core; on a shared machine the CPU time is the figure to read)
+and the errors of axle count, speed and loads against the known train.
+
+The 60-axle pass of the assessment goal (≤ 2 s) is the virtual station's dynamic run of a whole
+train with defects (:data:`SIXTY_AXLE_DYNAMIC`: 15 freight wagons at 60 km/h, one wheel in ten
+defective), synthesised once (about 30 s on 2 cores) into ``--out`` and reused: the
+assessment's cost is mostly the matching of each impact, so the pass must have them. It prints
+the time of analysis + estimate + rules (best of 3, after a warm-up), its impacts, and its
+verdict accuracy.
 
 **Calibration set**: the same generator with other seeds (``CALIBRATION_SEED``; ``--calibration``
 prints its figures). The estimator's model-discrepancy term is calibrated on it by
@@ -160,6 +166,48 @@ def test_set_scenarios(
     return out
 
 
+SIXTY_AXLE_DYNAMIC = {
+    "name": "sixty-axles-defects",
+    "description": "15 freight wagons at 60 km/h, one wheel in ten defective (scales, flats)",
+    "seed": 60,
+    "speed": {"speed_kmh": 60},
+    "station": {"sensors": {"noise_kn": 0.8, "gain_error": 0.03}},
+    "generator": {
+        "seed": 60,
+        "locomotives": 0,
+        "wagons": 15,
+        "wagon_type": "freight",
+        "wheel_load_kn": [29.4, 115],
+        "wheel_radius_m": [0.435, 0.479],
+        "defect_fraction": 0.1,
+        "flat_fraction": 0.15,
+        "scale_height_mm": [0.1, 3.0],
+        "scale_length_mm": [50, 150],
+        "flat_length_mm": [20, 80],
+    },
+}
+"""The 60-axle pass of the assessment-speed goal: the virtual station's dynamic run of a whole
+train with defects (a real train seldom has one wheel in ten defective: a heavy case)."""
+
+
+def sixty_axle_dynamic(out: Path) -> Path:
+    """The dynamic 60-axle pass with defects, synthesised once into ``out``."""
+    from detector.recording import write_pass
+    from service.synth_cli import to_pass
+    from simulator.scenario import parse_scenario
+    from simulator.station import synthesise
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{SIXTY_AXLE_DYNAMIC['name']}.mcap"
+    if not path.exists():
+        t0 = time.perf_counter()
+        result = synthesise(parse_scenario(SIXTY_AXLE_DYNAMIC, str(SIXTY_AXLE_DYNAMIC["name"])))
+        write_pass(to_pass(result), path)
+        path.with_suffix(".json").write_text(json.dumps(result.truth()))
+        print(f"  (synthesised in {time.perf_counter() - t0:.0f} s: {path})")
+    return path
+
+
 def _perturbed_track(factor: float) -> Any:
     """simulator.station.TrackParams with the stiffnesses and dampings scaled by ``factor``."""
     from simulator.params import TrackParams
@@ -248,10 +296,11 @@ def bench_assessment(args: argparse.Namespace) -> None:
     s = score(wheels)
     for line in s.lines():
         print("  " + line)
-    print(
-        f"  wheels per second (analysis + estimate + rules): {n_wheels / assess_s:.1f} "
-        f"(wall), {n_wheels / assess_cpu:.1f} (CPU)"
-    )
+    if n_wheels:
+        print(
+            f"  wheels per second (analysis + estimate + rules): {n_wheels / assess_s:.1f} "
+            f"(wall), {n_wheels / assess_cpu:.1f} (CPU)"
+        )
     print("  goals: MAE ≤ 0.15 mm, coverage 85–95 %, verdict accuracy ≥ 97 %, false alarms ≤ 1 %,")
     print("         watch on healthy ≤ 3 %, a 60-axle pass assessed in ≤ 2 s")
     for miss in s.misses:
@@ -303,6 +352,30 @@ def main() -> None:
         f"  assessed (analysis + estimate + rules) in {time.perf_counter() - t0:.2f} s, "
         f"CPU {time.process_time() - c0:.2f} s (no impacts in this quasi-static pass; goal ≤ 2 s)"
     )
+    from detector.recording import read_pass
+    from detector.scoring import pair, score
+
+    dynamic = sixty_axle_dynamic(args.out)
+    dyn_pass = read_pass(dynamic)
+    assess_analysis(analyse(dyn_pass), library=est)  # warm up (the kernels' first call)
+    runs = []
+    for _ in range(3):
+        t0, c0 = time.perf_counter(), time.process_time()
+        a = analyse(dyn_pass)
+        rows = assess_analysis(a, library=est)
+        runs.append((time.perf_counter() - t0, time.process_time() - c0))
+    wall, cpu_s = min(runs)
+    impacts = sum(1 for w in a.wheels for i in w.wheel_impacts if i.observable)
+    truth = json.loads(dynamic.with_suffix(".json").read_text())
+    defective = sum(1 for w in truth["wheels"] if w["defect_type"] != "healthy")
+    scored = score(pair(rows, truth))
+    print(
+        f"60-axle pass with defects ({SIXTY_AXLE_DYNAMIC['description']}: {len(rows)} wheels, "
+        f"{defective} defective, {impacts} impacts matched): assessed in {wall:.2f} s, "
+        f"CPU {cpu_s:.2f} s (best of 3; goal ≤ 2 s)"
+    )
+    verdict = "n/a" if scored.verdict_accuracy is None else f"{scored.verdict_accuracy:.1%}"
+    print(f"  its verdicts: {scored.lines()[0]}; verdict accuracy {verdict}")
     bench_assessment(args)
 
 

@@ -75,11 +75,17 @@ def _interp2(
     linearly beyond the library's highest height (conservative for the physics rule)."""
 
     def f(h: float, v: float) -> float:
-        col = np.array([np.interp(v, speeds, row) for row in table])
+        if len(speeds) > 1:  # np.interp's formula, the bracket found once for every row
+            vc = min(max(v, float(speeds[0])), float(speeds[-1]))
+            i = min(int(np.searchsorted(speeds, vc, side="right")) - 1, len(speeds) - 2)
+            slope = (table[:, i + 1] - table[:, i]) / (speeds[i + 1] - speeds[i])
+            col = slope * (vc - speeds[i]) + table[:, i]
+        else:
+            col = table[:, 0]
         if h <= heights[-1]:
             return float(np.interp(h, heights, col))
-        slope = (col[-1] - col[-2]) / (heights[-1] - heights[-2]) if len(col) > 1 else 0.0
-        return float(col[-1] + max(slope, 0.0) * (h - heights[-1]))
+        slope_h = (col[-1] - col[-2]) / (heights[-1] - heights[-2]) if len(col) > 1 else 0.0
+        return float(col[-1] + max(slope_h, 0.0) * (h - heights[-1]))
 
     return f
 

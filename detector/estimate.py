@@ -35,7 +35,7 @@ from numba import njit
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares
-from scipy.special import logsumexp, ndtr
+from scipy.special import ndtr
 
 from detector.analysis import AnalysisConfig, Impact, PassAnalysis, WheelAnalysis
 from detector.weigh import shape
@@ -489,6 +489,22 @@ class _Hypotheses:
     length: FloatArray
     log_prior: FloatArray
     mix: FloatArray  # (hypotheses × curves)
+    mix_index: NDArray[np.int64] = field(init=False)
+    """The native curves each hypothesis mixes (h × m; m: the most any one mixes, padded with
+    curve 0 at weight 0): ``mix`` in sparse form, for the match kernel."""
+    mix_weight: NDArray[np.float32] = field(init=False)
+
+    def __post_init__(self) -> None:
+        nonzero = self.mix != 0
+        width = max(1, int(nonzero.sum(axis=1).max()))
+        index = np.zeros((len(self.mix), width), dtype=np.int64)
+        weight = np.zeros((len(self.mix), width), dtype=np.float32)
+        for h, row in enumerate(self.mix):
+            cols = np.flatnonzero(row)
+            index[h, : len(cols)] = cols
+            weight[h, : len(cols)] = row[cols]
+        object.__setattr__(self, "mix_index", index)
+        object.__setattr__(self, "mix_weight", weight)
 
 
 def _hypotheses(model: LibraryModel) -> _Hypotheses:
@@ -547,6 +563,23 @@ def _hypotheses(model: LibraryModel) -> _Hypotheses:
     return _Hypotheses(
         kinds, np.array(heights), np.array(lengths), np.log(np.array(priors)), np.array(rows)
     )
+
+
+@dataclass(frozen=True)
+class _NodeCurves:
+    """A grid node's dynamic signatures (c, r, p, K, S) laid out for the match kernels: one
+    row per (curve, radius) (``flat``), and transposed, one row per (position, sensor, sample)
+    (``flat_t``); made once per wheel and node, used by each of its impacts."""
+
+    shape: tuple[int, ...]
+    flat: NDArray[np.float32]
+    flat_t: NDArray[np.float32]
+
+    @classmethod
+    def of(cls, dyn: np.ndarray) -> _NodeCurves:
+        n_c, n_r = dyn.shape[:2]
+        flat = np.ascontiguousarray(dyn, dtype=np.float32).reshape(n_c * n_r, -1)
+        return cls(tuple(dyn.shape), flat, np.ascontiguousarray(flat.T))
 
 
 class Estimator:
@@ -667,13 +700,14 @@ class Estimator:
         strongest impact."""
         model, hyp = self.model, self.hyp
         dyn_c, force_c, healthy_c = model.at_node(iv, il, speed)
+        curves = _NodeCurves.of(dyn_c)
         hf_c = float((r_weights[:, None] * healthy_c).sum(axis=0).mean())
         f_c = np.einsum("r,crp->c", r_weights, force_c) / force_c.shape[2]
         f_hyp_c = hyp.mix @ f_c + (1 - hyp.mix.sum(axis=1)) * hf_c
         total = np.zeros(len(hyp.kind))
         best: tuple[float, Match | None] = (-math.inf, None)
         for imp in impacts:
-            ll, m = self._impact(imp, dyn_c, r_weights, floor_kn, speed, ratio, mismatch)
+            ll, m = self._impact(imp, curves, r_weights, floor_kn, speed, ratio, mismatch)
             total += ll
             if imp.dynamic_pad_force_n > best[0]:
                 best = (imp.dynamic_pad_force_n, m)
@@ -751,7 +785,7 @@ class Estimator:
     def _impact(
         self,
         imp: Impact,
-        dyn: FloatArray,
+        curves: _NodeCurves,
         r_weights: FloatArray,
         floor_kn: float,
         speed_kmh: float,
@@ -798,74 +832,68 @@ class Estimator:
         wx = np.clip((xi - model.xi[ia]) / model.dxi, 0.0, 1.0).astype(np.float32)
         inside = (xi >= model.xi[0]) & (xi <= model.xi[-1])
         # bilinear in (position, ξ), gathered straight from the flattened (p, K, S) axes
-        n_c, n_r, _, _, n_x = dyn.shape
-        flat = np.ascontiguousarray(dyn, dtype=np.float32).reshape(n_c * n_r, -1)
+        n_c, n_r, _, _, n_x = curves.shape
+        flat, flat_t = curves.flat, curves.flat_t
         present = np.any(measured != 0.0, axis=0)  # samples inside the recording
         valid = ok[:, :, None] & inside[:, None, :] & present[None, None, :]
-        pred = np.empty((n_c * n_r, *wp.shape, n_s), dtype=np.float32)
-        _bilinear_curves(
-            flat,
-            ((pa * n_k + ka) * n_x).astype(np.int64),
-            ((pb * n_k + kb) * n_x).astype(np.int64),
-            wp.astype(np.float32),
-            ia.astype(np.int64),
-            wx,
-            valid,
-            pred,
-        )
-        pred = pred.reshape(n_c, n_r, *pred.shape[1:])  # (c, r, g, J, N)
+        base_a = ((pa * n_k + ka) * n_x).astype(np.int64)
+        base_b = ((pb * n_k + kb) * n_x).astype(np.int64)
+        wp32 = wp.astype(np.float32)
+        ia64 = ia.astype(np.int64)
         measured32 = measured.astype(np.float32)
         peak = float(np.abs(measured).max())
-        err = cfg.model_error + mismatch
         var0 = np.float32(floor_kn**2 + (cfg.model_error_peak * peak) ** 2)
         temper = max(1.0, cfg.correlation_s * sig.sample_rate_hz)
 
-        def loglik(curves: np.ndarray, gs: np.ndarray) -> np.ndarray:
-            """Tempered log-likelihood (h, r, g) of predicted curves (h, r, g, J, N)."""
-            out = np.empty(curves.shape[:3])
-            _tempered_loglik(
-                np.ascontiguousarray(curves, dtype=np.float32),
-                measured32,
-                np.ascontiguousarray(valid[gs]),
-                var0,
-                np.float32(err),
-                float(temper),
-                out,
-            )
-            return out
-
-        # stage 1: the native curves (and a healthy wheel) at every alignment; keep the
-        # alignments where some curve fits within 25 log units of the best
-        all_g = np.arange(len(xi0s))
-        ll_native = np.concatenate(
-            [loglik(pred, all_g), loglik(np.zeros_like(pred[:1]), all_g)], axis=0
-        )
-        best_g = ll_native.max(axis=(0, 1))
+        err32 = np.float32(cfg.model_error + mismatch)
+        # stage 1: the native curves at every alignment, interpolated and scored in one pass
+        # (no curves kept), and a healthy wheel (a zero curve); keep the alignments where some
+        # curve fits within 25 log units of the best
+        n_g = len(xi0s)
+        ll_curves = np.empty((n_c * n_r, n_g))
+        _bilinear_loglik(
+            flat_t, base_a, base_b, wp32, ia64, wx, valid, measured32, var0, err32,
+            float(temper), ll_curves,
+        )  # fmt: skip
+        ll_healthy = np.empty((1, 1, n_g))
+        zero = np.zeros((1, 1, n_g, *measured.shape), dtype=np.float32)
+        _tempered_loglik(zero, measured32, valid, var0, err32, float(temper), ll_healthy)
+        best_g = np.maximum(ll_curves.max(axis=0), ll_healthy[0, 0])
         keep = np.flatnonzero(best_g >= best_g.max() - 25.0)
-        sub = pred[:, :, keep]
-        # stage 2: every fine hypothesis (linear in the native curves) at the kept alignments
-        mix = hyp.mix.astype(np.float32)
-        ll = np.empty((len(hyp.kind), pred.shape[1], len(keep)))
-        chunk = max(1, int(4e6 // max(1, sub[0].size)))
-        flat_sub = np.ascontiguousarray(sub).reshape(sub.shape[0], -1)
-        for lo in range(0, len(hyp.kind), chunk):
-            # a matrix product (BLAS) of the mixing rows with the native curves
-            fine = (mix[lo : lo + chunk] @ flat_sub).reshape(-1, *sub.shape[1:])
-            ll[lo : lo + chunk] = loglik(fine, keep)
+        # the native curves (c, r, kept g, J, N) at the kept alignments
+        sub = np.empty((n_c * n_r, len(keep), *wp.shape[1:], n_s), dtype=np.float32)
+        _bilinear_curves(
+            flat, base_a[keep], base_b[keep], wp32[keep], ia64[keep], wx[keep], valid[keep], sub
+        )
+        sub = sub.reshape(n_c, n_r, *sub.shape[1:])
+        # stage 2: every fine hypothesis (a sparse linear mix of the native curves) at the kept
+        # alignments, mixed and scored in one pass
+        ll = np.empty((len(hyp.kind), n_r, len(keep)))
+        _mixed_loglik(
+            sub,
+            hyp.mix_index,
+            hyp.mix_weight,
+            np.ascontiguousarray(valid[keep]),
+            measured32,
+            var0,
+            err32,
+            float(temper),
+            ll,
+        )
         # the fit's own quality: where the best match misses by more than the noise model
         # allows (reduced chi-square above 1), every variance is scaled up by it (Birge ratio)
         n_valid = max(1, int(valid[keep].sum(axis=(1, 2)).max()))
         birge = max(1.0, -2.0 * temper * float(ll.max()) / n_valid)
         self.last_birge = birge
         ll = ll / birge
-        ll_g = logsumexp(ll, axis=2) - math.log(len(xi0s))  # (h, r)
+        ll_g = _logsumexp(ll, axis=2) - math.log(len(xi0s))  # (h, r)
         with np.errstate(divide="ignore"):
-            ll_h = logsumexp(ll_g + np.log(r_weights)[None, :], axis=1)
+            ll_h = _logsumexp(ll_g + np.log(r_weights)[None, :], axis=1)
         # best match: the MAP hypothesis at its best radius and alignment
         post = ll + hyp.log_prior[:, None, None]
         hi, ri, gk = np.unravel_index(int(np.argmax(post)), post.shape)
         gi = int(keep[gk])
-        best = np.einsum("c,cjn->jn", mix[hi], pred[:, ri, gi])
+        best = np.einsum("c,cjn->jn", hyp.mix[hi].astype(np.float32), sub[:, ri, gk])
         mask = valid[gi]
         num = float((((measured - best) * mask) ** 2).sum())
         den = float(((measured * mask) ** 2).sum())
@@ -1063,7 +1091,7 @@ def select_library(analysis: PassAnalysis, estimators: Sequence[Estimator]) -> E
     return min(estimators, key=lambda e: abs(math.log(peak / e.model.influence_peak)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tempered_loglik(
     curves: np.ndarray,
     measured: np.ndarray,
@@ -1092,7 +1120,7 @@ def _tempered_loglik(
                 out[h, r, g] = -0.5 * acc / temper
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bilinear_curves(
     flat: np.ndarray,
     base_a: np.ndarray,
@@ -1128,3 +1156,117 @@ def _bilinear_curves(
                     v += flat[c, b + i] * (x0 * w1)
                     v += flat[c, b + i + 1] * (x1 * w1)
                     out[c, g, j, n] = v
+
+
+@njit(cache=True, error_model="numpy")
+def _bilinear_loglik(
+    curves_t: np.ndarray,
+    base_a: np.ndarray,
+    base_b: np.ndarray,
+    wp: np.ndarray,
+    ia: np.ndarray,
+    wx: np.ndarray,
+    valid: np.ndarray,
+    measured: np.ndarray,
+    var0: np.float32,
+    err: np.float32,
+    temper: float,
+    out: np.ndarray,
+) -> None:
+    """out[c, g]: :func:`_tempered_loglik` of the curves :func:`_bilinear_curves` would make
+    from ``curves_t`` (p·K·S, c: the library curves transposed, so that one sample of every
+    curve is contiguous), in one pass and without writing the curves. The float32 operations
+    of each curve's terms and their float64 sum are those of the two kernels, in the same
+    order (so the same numbers); the loop over curves is innermost, where it vectorises. The
+    first stage of an impact's match scores every native curve at every alignment and keeps
+    only a few alignments."""
+    n_c = curves_t.shape[1]
+    n_g, n_j = base_a.shape
+    n_n = ia.shape[1]
+    one = np.float32(1.0)
+    acc = np.empty(n_c)
+    for g in range(n_g):
+        acc[:] = 0.0
+        for j in range(n_j):
+            a = base_a[g, j]
+            b = base_b[g, j]
+            w1 = wp[g, j]
+            w0 = one - w1
+            for n in range(n_n):
+                if not valid[g, j, n]:
+                    continue
+                i = ia[g, n]
+                x1 = wx[g, n]
+                x0 = one - x1
+                wa0 = x0 * w0
+                wa1 = x1 * w0
+                wb0 = x0 * w1
+                wb1 = x1 * w1
+                m = measured[j, n]
+                ra0 = curves_t[a + i]
+                ra1 = curves_t[a + i + 1]
+                rb0 = curves_t[b + i]
+                rb1 = curves_t[b + i + 1]
+                for c in range(n_c):
+                    v = ra0[c] * wa0
+                    v += ra1[c] * wa1
+                    v += rb0[c] * wb0
+                    v += rb1[c] * wb1
+                    e = err * v
+                    d = m - v
+                    acc[c] += d * d / (var0 + e * e)
+        for c in range(n_c):
+            out[c, g] = -0.5 * acc[c] / temper
+
+
+@njit(cache=True, error_model="numpy", fastmath={"reassoc", "nsz", "contract"})
+def _mixed_loglik(
+    curves: np.ndarray,
+    index: np.ndarray,
+    weight: np.ndarray,
+    valid: np.ndarray,
+    measured: np.ndarray,
+    var0: np.float32,
+    err: np.float32,
+    temper: float,
+    out: np.ndarray,
+) -> None:
+    """out[h, r, g]: :func:`_tempered_loglik` of the fine hypotheses' curves, each the sparse
+    mix Σ_q weight[h, q] · curves[index[h, q], r, g] of the native curves (c, r, g, J, N),
+    without making them. A sensor's terms are summed in float32 (reassociated, so that the
+    sum over samples vectorises), the sensors' sums in float64: the numbers are those of the
+    dense formula to float32 rounding (~1e-7 relative)."""
+    _, n_r, n_g, n_j, n_n = curves.shape
+    n_h, n_m = index.shape
+    vals = np.empty(n_n, np.float32)
+    zero = np.float32(0.0)
+    for h in range(n_h):
+        for r in range(n_r):
+            for g in range(n_g):
+                acc = 0.0
+                for j in range(n_j):
+                    vals[:] = zero
+                    for q in range(n_m):
+                        w = weight[h, q]
+                        if w != zero:
+                            row = curves[index[h, q], r, g, j]
+                            for n in range(n_n):
+                                vals[n] += w * row[n]
+                    part = zero
+                    for n in range(n_n):
+                        v = vals[n]
+                        e = err * v
+                        d = measured[j, n] - v
+                        term = d * d / (var0 + e * e)
+                        part += term if valid[g, j, n] else zero
+                    acc += float(part)
+                out[h, r, g] = -0.5 * acc / temper
+
+
+def _logsumexp(x: np.ndarray, axis: int) -> np.ndarray:
+    """log Σ exp(x) along ``axis`` (scipy's without its per-call overhead; −inf rows stay
+    −inf)."""
+    top = np.max(x, axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.log(np.sum(np.exp(x - top), axis=axis)) + np.squeeze(top, axis=axis)
