@@ -124,6 +124,21 @@ with the test set's), on which the estimator's model-discrepancy term is calibra
 (benchmarks/calibrate_discrepancy.py). Nothing is ever tuned on the test set."""
 
 
+SET_GENERATOR: dict[str, Any] = {
+    "locomotives": 0,
+    "wagons": 4,
+    "wagon_type": "freight",
+    "wheel_load_kn": [29.4, 115],
+    "wheel_radius_m": [0.435, 0.479],
+    "defect_fraction": 0.667,
+    "flat_fraction": 0.15,
+    "scale_height_mm": [0.1, 3.0],
+    "scale_length_mm": [50, 150],
+    "flat_length_mm": [20, 80],
+}
+"""The test set's train generator (each pass adds its seed)."""
+
+
 def test_set_scenarios(
     n: int, seed: int = TEST_SEED, prefix: str = "bench-set"
 ) -> list[tuple[dict[str, Any], float]]:
@@ -148,19 +163,7 @@ def test_set_scenarios(
                     ]
                 },
             },
-            "generator": {
-                "seed": seed + i,
-                "locomotives": 0,
-                "wagons": 4,
-                "wagon_type": "freight",
-                "wheel_load_kn": [29.4, 115],
-                "wheel_radius_m": [0.435, 0.479],
-                "defect_fraction": 0.667,
-                "flat_fraction": 0.15,
-                "scale_height_mm": [0.1, 3.0],
-                "scale_length_mm": [50, 150],
-                "flat_length_mm": [20, 80],
-            },
+            "generator": SET_GENERATOR | {"seed": seed + i},
         }  # fmt: skip
         out.append((scenario, track_factor))
     return out
@@ -172,19 +175,7 @@ SIXTY_AXLE_DYNAMIC = {
     "seed": 60,
     "speed": {"speed_kmh": 60},
     "station": {"sensors": {"noise_kn": 0.8, "gain_error": 0.03}},
-    "generator": {
-        "seed": 60,
-        "locomotives": 0,
-        "wagons": 15,
-        "wagon_type": "freight",
-        "wheel_load_kn": [29.4, 115],
-        "wheel_radius_m": [0.435, 0.479],
-        "defect_fraction": 0.1,
-        "flat_fraction": 0.15,
-        "scale_height_mm": [0.1, 3.0],
-        "scale_length_mm": [50, 150],
-        "flat_length_mm": [20, 80],
-    },
+    "generator": SET_GENERATOR | {"seed": 60, "wagons": 15, "defect_fraction": 0.1},
 }
 """The 60-axle pass of the assessment-speed goal: the virtual station's dynamic run of a whole
 train with defects (a real train seldom has one wheel in ten defective: a heavy case)."""
