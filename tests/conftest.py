@@ -22,14 +22,27 @@ REQUIRE_ALL = os.environ.get("SCALEWATCH_REQUIRE_ALL") == "1"
 POSTGRES_ENV = "SCALEWATCH_TEST_POSTGRES_URL"
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
-    outcome = yield
-    report = outcome.get_result()
+def _forbid_skip(report: pytest.TestReport | pytest.CollectReport) -> None:
+    """Under ``SCALEWATCH_REQUIRE_ALL=1`` a skipped report becomes a failure, with its reason."""
     if REQUIRE_ALL and report.skipped:
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
         report.outcome = "failed"
         report.longrepr = f"skipped, but SCALEWATCH_REQUIRE_ALL=1 forbids skips: {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+    """A test skipped while it runs (``pytest.skip``, a skipping fixture)."""
+    outcome = yield
+    _forbid_skip(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector) -> Iterator[None]:
+    """A module skipped while it is collected (a module-level ``pytest.importorskip`` or
+    ``pytest.skip(allow_module_level=True)``): without this it would stay a skip."""
+    outcome = yield
+    _forbid_skip(outcome.get_result())
 
 
 @pytest.fixture
