@@ -31,8 +31,14 @@ def test_exact_constant_matches_johnsons_approximation(crown: float) -> None:
 
 def test_paper_wheel_on_r65_gives_about_a_tenth_of_a_millimetre_at_100_kn() -> None:
     c_h = hertz_constant(wheel_radius=0.495, rail_crown_radius=0.3, **STEEL)
-    assert 9.0e10 < c_h < 1.0e11
-    assert (1e5 / c_h) ** (2 / 3) == pytest.approx(1.03e-4, rel=0.02)
+    # Johnson (1985) §4.2: the equivalent sphere of radius R_e = √(R'R'') (eq. 4.23 with R_e);
+    # its correction F₂ (eq. 4.36) departs from 1 by under 1 % while R'/R'' < 2 (here 1.65)
+    e_star = effective_modulus(210e9, 0.3, 206e9, 0.3)
+    sphere = 4 / 3 * e_star * math.sqrt(math.sqrt(0.495 * 0.3))
+    assert c_h == pytest.approx(sphere, rel=0.01)
+    # the approach at 100 kN, δ = (F/C_H)^(2/3): 0.103 mm (eq. 4.36 with that sphere: 0.1036 mm)
+    sphere_delta = (9 * 1e5**2 / (16 * e_star**2 * math.sqrt(0.495 * 0.3))) ** (1 / 3)
+    assert (1e5 / c_h) ** (2 / 3) == pytest.approx(sphere_delta, rel=0.01)
 
 
 def test_line_stiffness_integrates_to_hertz_on_a_parabolic_gap() -> None:

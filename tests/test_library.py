@@ -66,7 +66,19 @@ def test_every_shipped_grid_builds_valid_cases() -> None:
         grid = load_grid(path)
         points = grid.points()
         for point in (points[0], points[len(points) // 2], points[-1]):
-            build_case(grid, point)
+            case = build_case(grid, point)
+            where = f"{path.name}: {point.label()}"
+            # the case is the point: its speed, load, radius and defect, in SI units
+            assert case.speed == pytest.approx(point.speed_kmh / 3.6), where
+            assert case.vehicle.static_wheel_load == pytest.approx(point.load_kn * 1e3), where
+            assert case.wheel.r_w == pytest.approx(point.radius_m), where
+            kinds = [d.kind for d in case.wheel.defects]
+            assert kinds == ([] if point.kind == "healthy" else [point.kind]), where
+            if point.kind == "scale":
+                (scale,) = case.wheel.defects
+                assert isinstance(scale, ScaleDefect)
+                assert scale.height == pytest.approx(point.height_mm * 1e-3), where
+                assert scale.length == pytest.approx(point.length_mm * 1e-3), where
 
 
 def test_case_places_one_strike_at_the_impact_point() -> None:

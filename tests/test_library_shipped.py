@@ -48,7 +48,8 @@ def test_a_random_sample_rebuilds_to_the_stored_precision(shipped: Library) -> N
     """A model or code change that makes the shipped library stale fails here."""
     grid = load_grid("default")
     grid_json = grid.model_dump_json()
-    rng = np.random.default_rng()
+    # seeded by the library's model hash: the same sample for one library, a new one per rebuild
+    rng = np.random.default_rng(int(shipped.model_hash[:12], 16))
     sample = rng.choice(len(shipped), size=3, replace=False)
     for i in sample:
         point = shipped.point(int(i))
