@@ -21,7 +21,6 @@ import dataclasses
 import json
 import math
 import os
-import shutil
 import uuid
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -35,6 +34,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from detector.records import Vehicle as ConsistVehicle
 from service import jobs
 from service.db import make_engine, make_sessionmaker
+from tests.browser import launched_chromium
 from tests.fleet_helpers import take, wheel
 from tests.service_helpers import ROOT, Response, Server, scalewatch, station_pass, wait_for
 from tests.test_recording import mcap_bytes
@@ -44,17 +44,6 @@ ROLES = ("read", "ingest", "maintenance", "admin")
 ERROR_401 = "Failed to load resource: the server responded with a status of 401 (Unauthorized)"
 DESKTOP = {"width": 1280, "height": 800}
 TABLET = {"width": 820, "height": 1180}
-
-
-def chromium_path() -> str | None:
-    """Debian's Chromium (or the one SCALEWATCH_CHROMIUM names), if there is one."""
-    named = os.environ.get("SCALEWATCH_CHROMIUM")
-    if named:
-        return named if Path(named).is_file() else None
-    for candidate in ("/usr/bin/chromium", "/usr/bin/chromium-browser"):
-        if Path(candidate).is_file():
-            return candidate
-    return shutil.which("chromium")
 
 
 # --- the service ----------------------------------------------------------------------------
@@ -296,22 +285,8 @@ def test_wheel_assessment_holds_signature_limit_and_workshop_measurements(dash: 
 
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
-    path = chromium_path()
-    if path is None:
-        pytest.skip(
-            "no Chromium: install Debian's chromium (apt-get install chromium; .ci/run does) "
-            "or name one in SCALEWATCH_CHROMIUM"
-        )
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError as exc:
-        pytest.skip(f"Playwright for Python is not installed (pip install -e '.[dev]'): {exc}")
-    with sync_playwright() as p:
-        launched = p.chromium.launch(
-            executable_path=path, headless=True, args=["--no-sandbox", "--disable-gpu"]
-        )
+    with launched_chromium() as launched:
         yield launched
-        launched.close()
 
 
 @dataclass
