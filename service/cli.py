@@ -162,7 +162,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
         "--fast",
         action="store_true",
         help="the fast path (compiled loop on the modal track, 1 mm contact elements; "
-        "docs/model.md §7); refused for support gaps",
+        "docs/model.md §8); refused for support gaps",
     )
     p.add_argument("--params", type=Path, default=None, help="YAML or JSON parameter overrides")
     p.add_argument("--print-params", action="store_true", help="print every parameter and stop")

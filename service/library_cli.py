@@ -56,7 +56,9 @@ def add_library(sub: argparse._SubParsersAction) -> None:
     b.set_defaults(handler=_build)
 
     i = lsub.add_parser("info", help="describe a library", description="Describe a library.")
-    i.add_argument("path", type=Path, help="library directory")
+    i.add_argument(
+        "path", type=_library_dir, help="library directory, or `default` for the shipped one"
+    )
     i.add_argument("--json", action="store_true", help="print the description as JSON")
     i.set_defaults(handler=_info)
 
@@ -66,7 +68,9 @@ def add_library(sub: argparse._SubParsersAction) -> None:
         description="Plot the signatures of the chosen heights and speeds, and the peak "
         "contact and pad forces against speed for each height (PNG).",
     )
-    pl.add_argument("path", type=Path, help="library directory")
+    pl.add_argument(
+        "path", type=_library_dir, help="library directory, or `default` for the shipped one"
+    )
     pl.add_argument(
         "--height", type=float, action="append", default=None, help="scale height [mm] (repeat)"
     )
@@ -188,6 +192,17 @@ def describe(path: Path) -> dict[str, Any]:
         "size_bytes": size,
         "load_time_s": round(load_s, 3),
     }
+
+
+def _library_dir(text: str) -> Path:
+    """A library directory; ``default`` (where no such directory exists here) is the shipped
+    library inside the package."""
+    path = Path(text)
+    if text == "default" and not path.exists():
+        from simulator.library import default_library_path
+
+        return default_library_path()
+    return path
 
 
 def _info(args: argparse.Namespace) -> int:

@@ -255,3 +255,14 @@ def test_an_entry_computes_only_its_sensors_pads_and_loses_nothing() -> None:
     b = extract_entry(only_sensors, grid, point, "k")
     np.testing.assert_array_equal(b.signature_kn, a.signature_kn)
     assert b.results == a.results
+
+
+def test_cli_info_names_the_shipped_library_default(capsys: pytest.CaptureFixture[str]) -> None:
+    """``scalewatch library info default`` describes the library inside the package."""
+    from service.cli import main
+    from simulator.library import default_library_path, load_default_library
+
+    assert main(["library", "info", "default", "--json"]) == 0
+    described = json.loads(capsys.readouterr().out)
+    assert Path(described["path"]) == default_library_path()
+    assert described["model_hash"] == load_default_library().model_hash
