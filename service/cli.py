@@ -199,8 +199,9 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.plots is not None:
         from service.plots import plot_all
 
-        figures = [str(p) for p in plot_all(result, args.plots)]
+        figures = [str(p) for p in plot_all(result, args.plots, args.impact_time_s)]
     summary = result.summary()
+    summary["named_impact"] = result.impact_near(args.impact_time_s)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -219,6 +220,12 @@ def _simulate(args: argparse.Namespace) -> int:
         print(
             f"largest impact:       t = {summary['impact_time_s']:.4f} s, "
             f"bay {summary['impact_bay']}"
+        )
+        named = summary["named_impact"]
+        print(
+            f"impact nearest {args.impact_time_s:g} s (the figures'): t = {named['time_s']:.4f} s, "
+            f"bay {named['bay']}: F_N {named['contact_force_kn']:.1f} kN, "
+            f"F_pad {named['pad_force_kn']:.1f} kN (sleeper {named['sleeper']})"
         )
         for hit in summary["impacts"]:
             print(

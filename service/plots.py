@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -21,10 +22,8 @@ MASS_LABELS = {
 }
 
 
-def _window(result: Result, half_width: float) -> np.ndarray:
-    t = result.arrays["time"]
-    centre = result.peaks["normal_force_time"]
-    return np.abs(t - centre) <= half_width
+def _window(result: Result, centre: float, half_width: float) -> np.ndarray:
+    return np.abs(result.arrays["time"] - centre) <= half_width
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -34,15 +33,20 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def plot_all(result: Result, directory: str | Path) -> list[Path]:
-    """Write the figures into ``directory`` and return their paths."""
+def plot_all(result: Result, directory: str | Path, near_time_s: float | None = None) -> list[Path]:
+    """Write the figures into ``directory`` and return their paths. The zoomed panels show the
+    impact :meth:`Result.impact_near` picks (nearest ``near_time_s``, else the largest), Fig. 11
+    the sleepers that carry it (four each side of the most loaded one); the times on the axes
+    are the run's. ``figures.json`` beside them says which impact, windows and sleepers."""
+    impact = result.impact_near(near_time_s)
+    centre = impact["time_s"]
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     a = result.arrays
     t = a["time"]
     paths = []
 
-    near = _window(result, 0.012)
+    near = _window(result, centre, 0.012)
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(t[near], a["radius"][near] * 1e3)
     ax.set(
@@ -51,7 +55,7 @@ def plot_all(result: Result, directory: str | Path) -> list[Path]:
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "fig06_wheel_radius.png"))
 
-    wide = _window(result, 0.05)
+    wide = _window(result, centre, 0.05)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6))
     ax1.plot(t[wide], a["normal_force"][wide] / 1e3)
     ax1.set(xlabel="time [s]", ylabel="$F_N$ [kN]", title="Fig. 7a: normal contact force")
@@ -61,7 +65,7 @@ def plot_all(result: Result, directory: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "fig07_contact_forces.png"))
 
-    zoom = _window(result, 0.03)
+    zoom = _window(result, centre, 0.03)
     fig, axes = plt.subplots(4, 2, figsize=(10, 10))
     for i, name in enumerate(reversed(MASS_NAMES)):
         col = MASS_NAMES.index(name)
@@ -87,14 +91,31 @@ def plot_all(result: Result, directory: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "fig10_wheel_rotation.png"))
 
-    top = int(result.peaks["pad_force_sleeper"]) - 1
+    top = impact["sleeper"] - 1
     pads = a["pad_force"]
-    window = _window(result, 0.03)
+    window = _window(result, centre, 0.03)
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for k in range(max(0, top - 4), min(pads.shape[1], top + 5)):
+    shown = list(range(max(0, top - 4), min(pads.shape[1], top + 5)))
+    for k in shown:
         ax.plot(t[window], pads[window, k] / 1e3, label=f"sleeper {k + 1}")
-    ax.set(xlabel="time [s]", ylabel="$F_{pad}$ [kN]", title="Fig. 11: loads on the sleepers")
+    ax.set(
+        xlabel="time [s]",
+        ylabel="$F_{pad}$ [kN]",
+        title=f"Fig. 11: loads on the sleepers, impact at t = {centre:.3f} s",
+    )
     ax.legend(ncol=3, fontsize=8)
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "fig11_sleeper_loads.png"))
+    index = {
+        "impact": impact,
+        "zoom_windows_s": {
+            "fig06": [centre - 0.012, centre + 0.012],
+            "fig07a": [centre - 0.05, centre + 0.05],
+            "fig08": [centre - 0.03, centre + 0.03],
+            "fig11": [centre - 0.03, centre + 0.03],
+        },
+        "fig11_sleepers": [k + 1 for k in shown],
+        "figures": [p.name for p in paths],
+    }
+    (out / "figures.json").write_text(json.dumps(index, indent=2) + "\n")
     return paths

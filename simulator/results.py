@@ -159,6 +159,37 @@ class Result:
             )
         return out
 
+    def impact_near(self, time_s: float | None = None) -> dict[str, Any]:
+        """The impact of :meth:`impacts` nearest ``time_s`` (None: the largest), with the
+        ``sleeper`` (1-based) whose pad carries the most of it within a quarter revolution.
+        A run without an impact gives its largest contact force as one."""
+        a = self.arrays
+        t = a["time"]
+        case = self.metadata["case"]
+        hits = self.impacts()
+        if not hits:
+            k = int(np.argmax(a["normal_force"]))
+            x = float(a["wheel_x"][k])
+            l_sl = case["track"]["l_sl"]
+            hits = [
+                {
+                    "time_s": float(t[k]),
+                    "wheel_x_m": x,
+                    "bay": int(np.floor(x / l_sl)) + 1,
+                    "bay_fraction": float(x / l_sl - np.floor(x / l_sl)),
+                    "contact_force_kn": float(a["normal_force"][k]) / 1e3,
+                    "pad_force_kn": float(a["pad_force"].max()) / 1e3,
+                }
+            ]
+        if time_s is None:
+            hit = max(hits, key=lambda h: h["contact_force_kn"])
+        else:
+            hit = min(hits, key=lambda h: abs(h["time_s"] - time_s))
+        quarter = 0.5 * np.pi * case["wheel"]["r_w"] / case["speed"]
+        near = np.abs(t - hit["time_s"]) <= quarter
+        sleeper = int(np.argmax(a["pad_force"][near].max(axis=0))) + 1
+        return {**hit, "sleeper": sleeper}
+
     def window_summary(self, start: float, end: float) -> dict[str, Any]:
         """Peaks of the recorded samples between ``start`` and ``end`` [s] (one impact of a run).
 

@@ -25,6 +25,7 @@ SUMMARY_KEYS = {
     "steps",
     "wall_time_s",
     "impacts",
+    "named_impact",
 }
 
 
@@ -73,6 +74,31 @@ def test_simulate_writes_result_plots_and_json_summary(tmp_path: Path) -> None:
         "fig11_sleeper_loads.png",
     ]
     assert all((plots / f).stat().st_size > 10_000 for f in figures)
+    assert json.loads((plots / "figures.json").read_text())["figures"] == figures
+
+
+def test_simulate_plots_show_the_papers_impact_at_1637_ms_in_bay_44(tmp_path: Path) -> None:
+    """The paper's case (Fig. 11: the impact between sleepers 44 and 45 near t = 1.637 s) on
+    the fast path: the figures zoom on that impact, not on the run's largest, and Fig. 11 shows
+    the sleepers that carry it."""
+    plots = tmp_path / "plots"
+    proc = _run(
+        "simulate", "--fast", "--dt-s", "2e-5", "--out", str(tmp_path / "paper.npz"),
+        "--plots", str(plots), "--json", "--no-progress",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    named = summary["named_impact"]
+    # 1.637 s places the scale's centre under the wheel; the 100 mm scale is struck while it
+    # passes, within ±L/2V = ±4.5 ms of that at 40 km/h
+    assert named["time_s"] == pytest.approx(1.637, abs=0.05 / (40 / 3.6))
+    assert named["bay"] == 44 and named["sleeper"] in (44, 45)
+    assert len(summary["impacts"]) >= 3  # the wheel strikes once a revolution: bays 21, 33, 44…
+    index = json.loads((plots / "figures.json").read_text())
+    assert index["impact"]["time_s"] == named["time_s"]
+    lo, hi = index["zoom_windows_s"]["fig11"]
+    assert lo < 1.637 < hi
+    assert {44, 45} <= set(index["fig11_sleepers"])
 
 
 def test_params_file_overrides_any_parameter(
