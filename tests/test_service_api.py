@@ -410,14 +410,6 @@ def test_report_sort_parameter(service: Service) -> None:
 # --- jobs ---------------------------------------------------------------------------------
 
 
-def _assessor_available() -> bool:
-    try:
-        import detector.assessment  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def test_a_failed_job_keeps_its_error_and_can_be_retried(service: Service) -> None:
     answer = service.upload(station_mcap(unique_station(), seed=400))
     body = answer.json()
@@ -440,15 +432,9 @@ def test_a_failed_job_keeps_its_error_and_can_be_retried(service: Service) -> No
     service.worker_once()
     job = service.server.get(body["job_url"], read).json()
     report = service.server.get(body["url"], read).json()
-    if _assessor_available() and job["status"] == "succeeded":
-        assert report["status"] == "processed", report
-        assert report["summary"]["wheels"] > 0
-    elif _assessor_available():  # the small synthetic pass has no train: the assessor's code
-        assert job["error_code"] not in (None, "raw_missing", "assessor_unavailable"), job
-        assert report["status"] == "failed" and report["error_code"] == job["error_code"]
-    else:
-        assert job["status"] == "failed" and job["error_code"] == "assessor_unavailable", job
-        assert report["status"] == "failed" and report["error_code"] == "assessor_unavailable"
+    # the retried job assesses the small synthetic pass: processed, its consist's wheels reported
+    assert job["status"] == "succeeded", job
+    assert report["status"] == "processed" and report["summary"]["wheels"] > 0, report
 
 
 # --- auth ---------------------------------------------------------------------------------
@@ -531,33 +517,13 @@ def test_keys_are_never_logged(service: Service) -> None:
 # --- policy, library, OpenAPI -------------------------------------------------------------
 
 
-def _importable(name: str) -> bool:
-    try:
-        __import__(name)
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.parametrize(
-    ("path", "module", "code"),
-    [
-        ("/api/v1/policy", "detector.rules", "policy_unavailable"),
-        ("/api/v1/library", "simulator.library", "library_unavailable"),
-    ],
-)
-def test_policy_and_library_or_a_clear_503(
-    service: Service, path: str, module: str, code: str
-) -> None:
+@pytest.mark.parametrize("path", ["/api/v1/policy", "/api/v1/library"])
+def test_policy_and_library_describe_themselves(service: Service, path: str) -> None:
     answer = service.server.get(path, service.keys["read"])
-    if _importable(module):
-        assert answer.status == 200 and isinstance(answer.json(), dict), answer.body
-        if path.endswith("library"):
-            # the library the assessor uses, self-described by its manifest
-            assert len(answer.json()["model_hash"]) == 64 and answer.json()["entries"] > 0
-    else:
-        assert answer.status == 503 and answer.code == code
-        assert module in answer.json()["detail"]["message"]
+    assert answer.status == 200 and isinstance(answer.json(), dict), answer.body
+    if path.endswith("library"):
+        # the library the assessor uses, self-described by its manifest
+        assert len(answer.json()["model_hash"]) == 64 and answer.json()["entries"] > 0
 
 
 def test_openapi_documents_every_route_with_examples(service: Service) -> None:

@@ -548,12 +548,7 @@ def test_assess_stores_nothing(fleet: Fleet) -> None:
         key=fleet.keys["ingest"],
         headers={"Content-Type": "application/json"},
     )
-    try:
-        import detector.assessment  # noqa: F401
-    except ImportError:
-        assert answer.status == 503 and answer.code == "assessor_unavailable", answer.body
-    else:
-        assert answer.status == 200 and answer.json()["station_id"] == station, answer.body
+    assert answer.status == 200 and answer.json()["station_id"] == station, answer.body
     bad = fleet.server.request(
         "POST",
         "/api/v1/assess",

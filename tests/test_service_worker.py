@@ -24,14 +24,6 @@ from tests.service_helpers import ROOT, Server, scalewatch, station_mcap, unique
 TERMINAL = ("succeeded", "failed")
 
 
-def _assessor_available() -> bool:
-    try:
-        import detector.assessment  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 @pytest.fixture(params=["sqlite", "postgresql"])
 def database(request: pytest.FixtureRequest, tmp_path: Path) -> str:
     if request.param == "sqlite":
@@ -51,18 +43,12 @@ def _job(server: Server, key: str, url: str) -> dict[str, Any]:
 
 
 def _check_outcome(server: Server, key: str, job: dict[str, Any]) -> None:
-    """The job of a small synthetic pass (no train in it, tests/test_recording.make_pass) ran
-    the assessor: processed, or failed with the assessor's own code kept on job and pass."""
+    """The job of a small synthetic pass (tests/test_recording.make_pass: noise about 80 kN on
+    three sleepers, a consist of its own) ran the assessor and succeeded: the pass processed,
+    every wheel of its consist reported (each ``unknown``: no axle is seen in noise)."""
+    assert job["status"] == "succeeded" and job["error_code"] is None, job
     report = server.get(f"/api/v1/passes/{job['pass_id']}", key).json()
-    if _assessor_available():
-        if job["status"] == "succeeded":
-            assert report["status"] == "processed", report
-        else:
-            assert job["error_code"] not in (None, "assessor_unavailable"), job
-            assert report["error_code"] == job["error_code"], report
-    else:
-        assert job["status"] == "failed" and job["error_code"] == "assessor_unavailable", job
-        assert report["error_code"] == "assessor_unavailable"
+    assert report["status"] == "processed", report
 
 
 @pytest.fixture
