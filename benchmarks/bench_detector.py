@@ -4,6 +4,16 @@
     python benchmarks/bench_detector.py --passes 10   # the whole ≥ 300-wheel test set (slow)
     python benchmarks/bench_detector.py --library DIR # another library (default: the shipped
                                                       # one if installed, else the tests')
+    python benchmarks/bench_detector.py --set second-model  # the second model's passes (issue 20)
+
+**Second-model set** (``--set second-model``, issue 20): ≥ 200 wheels of one- to three-vehicle
+passes (freight wagons and passenger cars, 10–160 km/h, 20–125 kN, scales, fresh and worn
+flats) made by ``benchmarks/reference_model`` — a deliberately different implementation of the
+same physics (Hertz spring on the wheel-centre trajectory, modal rail on discrete supports, an
+exponential integrator) — through the project's writer and station noise; generated once into
+``--out``/second-model (``python -m benchmarks.reference_model.testset``) and assessed with the
+same library. Both sets print the same figures, plus issue 20's (signed error, speed and load
+bands, each limit, ``unknown`` rates, missed exceedances: benchmarks/reference_model/figures.py).
 
 **Assessment test set** (:func:`test_set_scenarios`): ten virtual-station passes of four freight
 wagons (320 wheels), whose cases are not on the library grid: speeds uniform 30–110 km/h, wheel
@@ -254,10 +264,44 @@ def synthesise_set(
     return made, wall, skipped
 
 
+def second_model_set(n: int | None, out: Path) -> tuple[list[Path], float, int]:
+    """The second model's passes (issue 20), made once into ``out/second-model``."""
+    import sys
+
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.reference_model.testset import PASSES, generate
+
+    t0 = time.perf_counter()
+    paths = generate(out / "second-model", n or PASSES, verbose=False)
+    return paths, time.perf_counter() - t0, 0
+
+
+def pair_known(
+    rows: list[dict[str, Any]], truth: dict[str, Any]
+) -> tuple[list[Any], list[Any], int]:
+    """detector.scoring.pair that keeps going (benchmarks/reference_model/figures.py)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.reference_model.figures import pair_known as pair_rows
+
+    return pair_rows(rows, truth)
+
+
+def issue20_lines(wheels: list[Any]) -> list[str]:
+    """Issue 20's figures (benchmarks/reference_model/figures.py)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.reference_model.figures import figure_lines
+
+    return figure_lines(wheels)
+
+
 def bench_assessment(args: argparse.Namespace) -> None:
     from detector.assessment import assess_analysis, estimator
     from detector.recording import read_pass
-    from detector.scoring import pair, score
+    from detector.scoring import score
     from simulator.library import DEFAULT_LIBRARY
 
     library = args.library or (
@@ -267,8 +311,16 @@ def bench_assessment(args: argparse.Namespace) -> None:
     print(f"\nassessment test set: library {est.version} ({library})")
     if args.calibration:
         print("  the CALIBRATION set (seeds from 3025), not the test set")
-    passes, synth_s, skipped = synthesise_set(args.passes, args.out, calibration=args.calibration)
-    if synth_s:
+    second = args.set == "second-model"
+    if second:
+        print("  the SECOND MODEL's set (benchmarks/reference_model), not the own station's")
+        passes, synth_s, skipped = second_model_set(args.passes, args.out)
+    else:
+        args.passes = args.passes or 2
+        passes, synth_s, skipped = synthesise_set(
+            args.passes, args.out, calibration=args.calibration
+        )
+    if synth_s and not second:
         print(
             f"  synthesis {synth_s:.0f} s for {len(passes)} passes; the 10-pass set would take "
             f"about {synth_s / max(1, len(passes)) * 10:.0f} s (extrapolated)"
@@ -281,12 +333,21 @@ def bench_assessment(args: argparse.Namespace) -> None:
         assess_s += time.perf_counter() - t0
         assess_cpu += time.process_time() - c0
         n_wheels += len(rows)
-        wheels += pair(rows, json.loads(path.with_suffix(".json").read_text()))
-    subset = "" if args.passes >= 10 else f" (a subset: {args.passes} of the 10 passes)"
+        known, extra, missing = pair_known(rows, json.loads(path.with_suffix(".json").read_text()))
+        wheels += known
+        if extra or missing:
+            print(
+                f"  {path.stem}: {len(extra)} reported wheel(s) not in the train, "
+                f"{missing} not reported"
+            )
+    subset = "" if second or args.passes >= 10 else f" (a subset: {args.passes} of the 10 passes)"
     print(f"  figures over {n_wheels} wheels{subset}; {skipped} seed(s) skipped")
     s = score(wheels)
     for line in s.lines():
         print("  " + line)
+    print("  issue 20's figures:")
+    for line in issue20_lines(wheels):
+        print("    " + line)
     if n_wheels:
         print(
             f"  wheels per second (analysis + estimate + rules): {n_wheels / assess_s:.1f} "
@@ -300,7 +361,15 @@ def bench_assessment(args: argparse.Namespace) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--passes", type=int, default=2, help="passes of the test set (10: all)")
+    ap.add_argument(
+        "--passes", type=int, default=None, help="passes of the set (own: 2, 10 all; second: all)"
+    )
+    ap.add_argument(
+        "--set",
+        choices=("own", "second-model"),
+        default="own",
+        help="the own station's test set or the second model's (issue 20)",
+    )
     ap.add_argument("--library", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=Path("bench-detector-set"))
     ap.add_argument("--no-assessment", action="store_true")
@@ -310,6 +379,9 @@ def main() -> None:
         help="the calibration set instead of the test set (what calibrate_discrepancy.py uses)",
     )
     args = ap.parse_args()
+    if args.set == "second-model":
+        bench_assessment(args)
+        return
     p, loads, v = sixty_axle_pass()
     analyse(p)  # warm up (imports, caches)
     times, cpu = [], []

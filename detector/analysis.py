@@ -26,15 +26,36 @@ from detector.impacts import (
 )
 from detector.passes import Pass
 from detector.rules import DefectType, Level
-from detector.speed import station_position, travel_coordinate
+from detector.speed import Trajectory, station_position, travel_coordinate
+from detector.track import TrackRules, attribute_clusters
 from detector.weigh import InfluenceLine, fit_quasi_static
 
 FloatArray = NDArray[np.float64]
 
 NOMINAL_RADIUS_M = {"freight": 0.4785, "passenger": 0.4785, "locomotive": 0.525, "unknown": 0.55}
 """Largest (new) wheel radius by vehicle type [m]: the revolution the zone must cover."""
+WORN_RADIUS_M = {"freight": 0.43, "passenger": 0.43, "locomotive": 0.47, "unknown": 0.40}
+"""Smallest (worn) wheel radius by vehicle type [m]: with the largest, the range of a wheel's
+rolling circumference, at which its own strikes repeat (detector/track.py)."""
 
 GRAVITY = 9.80665
+
+
+def wheel_radius_range(ids: list[AxleIdentity]) -> FloatArray:
+    """Smallest and largest radius each axle's wheels may have [m], shape (n_axles, 2).
+
+    The radius the vehicle register gives (the consist's ``wheel_radius_m``, profile version
+    2) for both where it is recorded; else the type's worn and new radius
+    (:data:`WORN_RADIUS_M`, :data:`NOMINAL_RADIUS_M`).
+    """
+    out = np.empty((len(ids), 2))
+    for k, i in enumerate(ids):
+        if i.wheel_radius_m is not None:
+            out[k] = i.wheel_radius_m
+        else:
+            out[k, 0] = WORN_RADIUS_M.get(i.vehicle_type, WORN_RADIUS_M["unknown"])
+            out[k, 1] = NOMINAL_RADIUS_M.get(i.vehicle_type, NOMINAL_RADIUS_M["unknown"])
+    return out
 
 
 @dataclass(frozen=True)
@@ -60,6 +81,9 @@ class AnalysisConfig:
     peak there)."""
     quiet_m: float = 4.5
     """A sensor with no wheel nearer than this gives its offset and drift [m]."""
+    near_quiet_m: float = 4.0
+    """A sensor with fewer than 10 such samples (a short quiet recording) takes its offset where
+    no wheel is nearer than this [m] (a wheel's pad force there is ≈ 0.1 % of its load)."""
     dead_span_ratio: float = 0.2
     """Channels whose range is below this share of the median do not time the axles."""
     low_response: float = 0.5
@@ -83,12 +107,26 @@ class AnalysisConfig:
     """A wheel's own impact has at least this dynamic pad force [N]."""
     impact_min_sensors: int = 2
     """A position is observable where this many working sensors lie within reach."""
+    impact_joint_share: float = 0.25
+    """A strike that a bogie-mate's fits best is still the wheel's own where the joint fit of
+    the rail's wheels gives it at least ``impact_min_dynamic_n`` and this share of the largest
+    amplitude (two wheels striking at once, detector/impacts.py)."""
     track_defect_min_share: float = 0.5
     """Impacts at one place from at least this share of a rail's wheels are a track defect."""
     track_defect_min_wheels: int = 3
     """… and from at least this many wheels."""
     track_defect_tolerance_m: float = 0.15
-    """Impacts within this distance are at the same place [m]."""
+    """Impacts within this distance are at the same place [m]; also the tolerance of a
+    wheel's strikes one circumference apart."""
+    track_defect_spread: float = 0.3
+    """The strikes of a track defect agree in force: one above the median of the others by more
+    than this share of it (and by more than ``track_defect_excess_n``) may hold the wheel's own
+    strike (detector/track.py)."""
+    track_defect_excess_n: float = 4000.0
+    """… the smallest such excess [N] (half the threshold of a wheel's own impact)."""
+    track_defect_load_ratio: float = 0.8
+    """A wheel at least this share as heavy as the lightest that struck a place hard (twice the
+    candidate threshold) and did not strike there makes the place no track defect."""
     axle_load_limit_n: dict[str, float] = field(
         default_factory=lambda: {
             "freight": 23.5e3 * GRAVITY,
@@ -101,6 +139,15 @@ class AnalysisConfig:
     exceeds axles × this × (1 + ``overload_tolerance``)."""
     overload_tolerance: float = 0.05
     """Weighing tolerance allowed before a vehicle is reported overloaded."""
+    min_quiet_m: float = 2.0
+    """Least travel the recording must hold before the first axle reaches the first sensor and
+    after the last leaves the last one [m] (docs/recording-format.md); less is the pass flag
+    ``short_quiet_recording`` and every vehicle ``weighing_uncertain``."""
+    nominal_load_tolerance: float = 0.2
+    """Share of the register's nominal load (of a vehicle or an axle, when the consist records
+    it) by which the weighed load may differ before the vehicle is flagged
+    ``nominal_load_mismatch`` (a plausibility check: a register's nominal load is not the day's
+    payload)."""
     imbalance_limit: float = 0.1
     """Left/right or front/rear imbalance (share of the total) beyond which it is flagged."""
 
@@ -222,6 +269,9 @@ class WheelAnalysis:
         ``ok`` only for a covered, healthy wheel; ``unknown`` otherwise, with reasons.
     reasons
         Why the level is what it is (empty for ``ok``).
+    wheel_radius_m
+        The wheel's radius from the vehicle register when the consist records it [m] (the
+        circumference is then 2π times it, and the estimate matches at it); else None.
     """
 
     vehicle: int
@@ -240,6 +290,7 @@ class WheelAnalysis:
     defect_type: DefectType
     level: Level
     reasons: tuple[str, ...]
+    wheel_radius_m: float | None = None
 
     @property
     def static_load_kn(self) -> float:
@@ -274,7 +325,13 @@ class VehicleAnalysis:
     overloaded
         Total above the limit by more than the weighing tolerance.
     flags
-        ``overloaded``, ``left_right_imbalance``, ``front_rear_imbalance`` where they apply.
+        ``overloaded``, ``left_right_imbalance``, ``front_rear_imbalance``,
+        ``nominal_load_mismatch`` (the weighed load of the vehicle or of one of its axles
+        differs from the register's nominal one by more than ``nominal_load_tolerance``: a
+        wrong consist entry, or a weighing to check), ``weighing_uncertain`` (the pass's quiet
+        recording is too short: :attr:`PassAnalysis.flags`) where they apply.
+    nominal_load_n
+        The vehicle's nominal total load from the register when the consist records it [N].
     """
 
     vehicle: int
@@ -292,6 +349,7 @@ class VehicleAnalysis:
     load_limit_n: float
     overloaded: bool
     flags: tuple[str, ...]
+    nominal_load_n: float | None = None
 
     @property
     def total_load_kn(self) -> float:
@@ -312,6 +370,13 @@ class TrackDefect:
         Mean dynamic pad force of those strikes [N].
     description
         One line for people (e.g. a dipped weld or a rail joint).
+    wheels
+        The wheels whose strikes there are the track's: (vehicle, axle, side) each.
+    mean_contact_force_n, max_contact_force_n
+        Estimated peak contact force of those strikes, mean and largest [N].
+    unseparated
+        Wheels whose strike there may hold a defect of their own that the station could not
+        separate from the track's (they are ``unknown``): (vehicle, axle, side) each.
     """
 
     rail: str
@@ -322,6 +387,14 @@ class TrackDefect:
     wheels_on_rail: int
     mean_dynamic_pad_force_n: float
     description: str
+    wheels: tuple[tuple[int, int, str], ...] = ()
+    mean_contact_force_n: float = 0.0
+    max_contact_force_n: float = 0.0
+    unseparated: tuple[tuple[int, int, str], ...] = ()
+
+    @property
+    def mean_contact_force_kn(self) -> float:
+        return self.mean_contact_force_n / 1e3
 
 
 @dataclass(frozen=True)
@@ -370,6 +443,12 @@ class PassAnalysis:
         The influence line fitted from the pass (S(ξ) of pad force per newton).
     notes
         Anything uncertain about the whole pass (identity, speed), for people.
+    flags
+        Pass-quality flags: ``short_quiet_recording`` (less than ``min_quiet_m`` of quiet
+        rail recorded before or after the train: every vehicle is ``weighing_uncertain``).
+    quiet_before_m, quiet_after_m
+        Travel recorded before the first axle reached the first sensor, and after the last
+        axle left the last sensor [m].
     """
 
     station_id: str
@@ -382,6 +461,9 @@ class PassAnalysis:
     health: StationHealth
     influence_line: InfluenceLine
     notes: tuple[str, ...]
+    flags: tuple[str, ...] = ()
+    quiet_before_m: float = math.nan
+    quiet_after_m: float = math.nan
 
     @property
     def n_axles(self) -> int:
@@ -398,6 +480,49 @@ class PassAnalysis:
 def _decimate(x: FloatArray, d: int) -> FloatArray:
     m = x.shape[1] // d
     return np.asarray(x[:, : m * d].reshape(x.shape[0], m, d).mean(axis=2))
+
+
+def _quiet_recording(traj: Trajectory, q: FloatArray, end_s: float) -> tuple[float, float]:
+    """Travel [m] recorded before the first axle reaches the first sensor and after the last
+    axle leaves the last sensor (at the speed of those moments: the trajectory is not
+    extrapolated)."""
+    last = len(traj.offsets_m) - 1
+    t_in = traj.time_at(float(q.min()), 0)
+    t_out = traj.time_at(float(q.max()), last)
+    before = float(traj.speed(t_in)) * max(t_in, 0.0)
+    after = float(traj.speed(t_out)) * max(end_s - t_out, 0.0)
+    return before, after
+
+
+def _nominal_mismatch(
+    number: int,
+    idents: list[AxleIdentity],
+    wheels: list[WheelAnalysis],
+    total_n: float,
+    tolerance: float,
+) -> list[str]:
+    """Notes where a vehicle's weighed load, or one of its axles', differs from the nominal
+    load of the vehicle register by more than ``tolerance`` (a share of the nominal)."""
+    out: list[str] = []
+    nominal = idents[0].nominal_vehicle_load_n if idents else None
+    if nominal is not None and abs(total_n - nominal) > tolerance * nominal:
+        out.append(
+            f"vehicle {number}: weighed {total_n / 1e3:.0f} kN, the register's nominal load is "
+            f"{nominal / 1e3:.0f} kN ({100 * (total_n / nominal - 1):+.0f} %): a wrong consist "
+            "entry, or a weighing to check"
+        )
+    for ident in idents:
+        axle_nominal = ident.nominal_axle_load_n
+        if axle_nominal is None:
+            continue
+        weighed = sum(w.static_load_n for w in wheels if w.axle == ident.axle)
+        if abs(weighed - axle_nominal) > tolerance * axle_nominal:
+            out.append(
+                f"vehicle {number} axle {ident.axle}: weighed {weighed / 1e3:.0f} kN, the "
+                f"register's nominal axle load is {axle_nominal / 1e3:.0f} kN "
+                f"({100 * (weighed / axle_nominal - 1):+.0f} %)"
+            )
+    return out
 
 
 def _bay(
@@ -427,6 +552,8 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
     ------
     ValueError
         No axle could be found, or fewer than two working sensors on both rails.
+    RecordingError
+        ``inverted_load``: the loads are negative on half the channels or more.
     """
     cfg = config or AnalysisConfig()
     fs = float(pass_.sample_rate_hz)
@@ -444,7 +571,10 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
     notes: list[str] = []
 
     # 1. screening and axle timing on a 1 kHz-ish slow signal
-    screening = screen_channels(loads, pass_.samples, cfg.dead_span_ratio)
+    # an inverted recording is refused (inverted_load), never taken for phantom axles; a few
+    # inverted channels are flagged and left out
+    inverted = pass_.inverted_channels()
+    screening = screen_channels(loads, pass_.samples, cfg.dead_span_ratio, inverted)
     d1 = max(1, round(fs / 1000.0))
     slow1 = _decimate(loads, d1)
     t1 = np.asarray((np.arange(slow1.shape[1]) * d1 + 0.5 * (d1 - 1)) / fs, dtype=float)
@@ -481,6 +611,7 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         spacing,
         reach_m=cfg.influence_reach_m,
         quiet_m=cfg.quiet_m,
+        near_quiet_m=cfg.near_quiet_m,
         low_response=cfg.low_response,
     )
     channels = classify_channels(
@@ -495,6 +626,7 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         noisy_limit_n=cfg.noisy_limit_n,
         drift_limit_n_per_s=cfg.drift_limit_n_per_s,
         low_response=cfg.low_response,
+        drift_error_n_per_s=fit.drift_error_n_per_s,
     )
     # impacts are seen by the channels that behave like the library's track: not a noisy one,
     # nor a low-response one (a voided or hanging sleeper's pad rings on its own; its strike
@@ -521,6 +653,18 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         for k in range(n_ax)
     )
 
+    # the quiet recording before and after the train (docs/recording-format.md): shorter than
+    # min_quiet_m, offsets and drifts are not measured and the weighing is uncertain
+    quiet_before, quiet_after = _quiet_recording(traj, q, float(t_full[-1]))
+    pass_flags: list[str] = []
+    if min(quiet_before, quiet_after) < cfg.min_quiet_m:
+        pass_flags.append("short_quiet_recording")
+        notes.append(
+            f"quiet recording {quiet_before:.1f} m before the train and {quiet_after:.1f} m "
+            f"after it, less than the {cfg.min_quiet_m:g} m the format asks for: channel "
+            "offsets and drifts not measured, wheel loads uncertain (weighing_uncertain)"
+        )
+
     # 4. impacts on the full-rate dynamic part
     s_full = np.asarray(traj.spline(t_full))
     if np.any(np.diff(s_full) <= 0):
@@ -544,10 +688,8 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         cfg.impact_smooth_s * fs,
     )
     base_full = fit.offset_n[:, None] + fit.drift_n_per_s[:, None] * t_full[None, :]
-    radius = np.array(
-        [NOMINAL_RADIUS_M.get(i.vehicle_type, NOMINAL_RADIUS_M["unknown"]) for i in ids]
-    )
-    circumference = 2 * math.pi * radius
+    radius_range = wheel_radius_range(ids)
+    circumference = 2 * math.pi * radius_range[:, 1]
     step = 0.01
     grid_q = np.arange(float(q.min()) - 2 * spacing, float(q.max()) + 2 * spacing + step, step)
     observable: dict[str, tuple[FloatArray, NDArray[np.bool_]]] = {}
@@ -579,47 +721,77 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         threshold_sigma=cfg.impact_threshold_sigma,
         min_dynamic_n=cfg.candidate_min_dynamic_n,
         min_sensors=cfg.impact_min_sensors,
+        joint_min_n=cfg.impact_min_dynamic_n,
+        joint_share=cfg.impact_joint_share,
     )
 
-    # 5. track defects: one place struck by most wheels of a rail
+    # 5. wheel or track (detector/track.py): a place struck by most wheels of a rail is a track
+    # defect only where the wheels' revolutions say so
     first_pos = float(positions[int(np.argmin(sleepers))])
+    c_range = 2 * math.pi * radius_range
+    attribution = attribute_clusters(
+        raw,
+        n_ax,
+        c_range,
+        fit.loads_n,
+        observable,
+        TrackRules(
+            tolerance_m=cfg.track_defect_tolerance_m,
+            min_wheels=cfg.track_defect_min_wheels,
+            min_share=cfg.track_defect_min_share,
+            spread=cfg.track_defect_spread,
+            excess_n=cfg.track_defect_excess_n,
+            load_ratio=cfg.track_defect_load_ratio,
+            candidate_min_n=cfg.candidate_min_dynamic_n,
+        ),
+    )
+    at_defect = attribution.at_track
+
+    def _who(w: int) -> tuple[int, int, str]:
+        ident_w = ids[w // 2]
+        rail_w = ("left", "right")[w % 2]
+        return (ident_w.vehicle, ident_w.axle, side_of(rail_w, ident_w.orientation, direction))
+
     track_defects: list[TrackDefect] = []
-    at_defect: set[int] = set()
-    for rail in ("left", "right"):
-        idx = [i for i, r in enumerate(raw) if r.rail == rail]
-        idx.sort(key=lambda i: raw[i].q_m)
-        clusters: list[list[int]] = []
-        for i in idx:
-            if clusters and raw[i].q_m - raw[clusters[-1][-1]].q_m <= cfg.track_defect_tolerance_m:
-                clusters[-1].append(i)
-            else:
-                clusters.append([i])
-        for cl in clusters:
-            wheels_struck = len({raw[i].wheel for i in cl})
-            need = max(cfg.track_defect_min_wheels, cfg.track_defect_min_share * n_ax)
-            if wheels_struck < need:
-                continue
-            at_defect.update(cl)
-            qm = float(np.median([raw[i].q_m for i in cl]))
-            pos = float(station_position(qm, positions, direction))
-            bay, frac = _bay(pos, first_pos, sleepers, spacing)
-            mean_dyn = float(np.mean([raw[i].dynamic_pad_n for i in cl]))
-            track_defects.append(
-                TrackDefect(
-                    rail=rail,
-                    position_m=pos,
-                    bay=bay,
-                    bay_fraction=frac,
-                    wheels_struck=wheels_struck,
-                    wheels_on_rail=n_ax,
-                    mean_dynamic_pad_force_n=mean_dyn,
-                    description=(
-                        f"{wheels_struck} of {n_ax} wheels on the {rail} rail strike at "
-                        f"{pos:.2f} m (bay {bay}, {frac:.2f}): a track defect at the station "
-                        "(dipped weld, joint or rail damage), not wheel defects"
-                    ),
-                )
+    for cl in attribution.clusters:
+        pos = float(station_position(cl.q_m, positions, direction))
+        bay, frac = _bay(pos, first_pos, sleepers, spacing)
+        if cl.kind != "track":
+            notes.append(
+                f"{len(cl.members)} wheels on the {cl.rail} rail strike near {pos:.2f} m (bay "
+                f"{bay}): not a track defect, {cl.why}"
             )
+            continue
+        strikes = [i for w in cl.track_wheels for i in cl.members[w]]
+        qm = float(np.median([raw[i].q_m for i in strikes]))
+        pos = float(station_position(qm, positions, direction))
+        bay, frac = _bay(pos, first_pos, sleepers, spacing)
+        mean_dyn = float(np.mean([raw[i].dynamic_pad_n for i in strikes]))
+        contact = [raw[i].contact_n for i in strikes]
+        n_struck = len(cl.track_wheels)
+        text = (
+            f"{n_struck} of {n_ax} wheels on the {cl.rail} rail strike at {pos:.2f} m (bay "
+            f"{bay}, {frac:.2f}) with {np.mean(contact) / 1e3:.0f} kN contact force: a track "
+            "defect at the station (dipped weld, joint or rail damage), not wheel defects"
+        )
+        if cl.unseparated:
+            text += f"; {len(cl.unseparated)} wheel(s) struck it harder and cannot be judged there"
+        track_defects.append(
+            TrackDefect(
+                rail=cl.rail,
+                position_m=pos,
+                bay=bay,
+                bay_fraction=frac,
+                wheels_struck=n_struck,
+                wheels_on_rail=n_ax,
+                mean_dynamic_pad_force_n=mean_dyn,
+                description=text,
+                wheels=tuple(_who(w) for w in cl.track_wheels),
+                mean_contact_force_n=float(np.mean(contact)),
+                max_contact_force_n=float(np.max(contact)),
+                unseparated=tuple(_who(w) for w in sorted(cl.unseparated)),
+            )
+        )
 
     impacts_by_wheel: dict[int, list[Impact]] = {}
     all_impacts: list[Impact] = []
@@ -681,6 +853,8 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
                     f"{len(wheel_own)} impact(s), up to {strongest:.0f} kN estimated contact "
                     "force: not yet classified (library match to come)"
                 )
+            if 2 * k + ri in attribution.unseparated:
+                reasons.append(attribution.unseparated[2 * k + ri])
             if ident.orientation == "unknown":
                 reasons.append("vehicle orientation unknown: side and axle number assumed")
             level: Level = "ok" if not reasons else "unknown"
@@ -702,6 +876,7 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
                     defect_type=defect,
                     level=level,
                     reasons=tuple(reasons),
+                    wheel_radius_m=ident.wheel_radius_m,
                 )
             )
 
@@ -727,6 +902,14 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
             flags.append("left_right_imbalance")
         if abs(fr) > cfg.imbalance_limit:
             flags.append("front_rear_imbalance")
+        if pass_flags:
+            flags.append("weighing_uncertain")
+        mismatch = _nominal_mismatch(
+            number, [i for i in ids if i.vehicle == number], ws, total, cfg.nominal_load_tolerance
+        )
+        if mismatch:
+            flags.append("nominal_load_mismatch")
+            notes.extend(mismatch)
         vehicles.append(
             VehicleAnalysis(
                 vehicle=number,
@@ -744,6 +927,7 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
                 load_limit_n=limit,
                 overloaded=over,
                 flags=tuple(flags),
+                nominal_load_n=ident.nominal_vehicle_load_n,
             )
         )
 
@@ -760,4 +944,7 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
         ),
         influence_line=fit.influence,
         notes=tuple(notes),
+        flags=tuple(pass_flags),
+        quiet_before_m=quiet_before,
+        quiet_after_m=quiet_after,
     )

@@ -13,6 +13,7 @@ import functools
 import math
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -133,8 +134,12 @@ def assess_wheel(
     policy: Policy,
     *,
     vehicle_type: str | None = None,
+    joint: dict[int, WheelEstimate] | None = None,
 ) -> dict[str, Any]:
-    """The assessment row of one wheel (the fields of :data:`FIELDS`)."""
+    """The assessment row of one wheel (the fields of :data:`FIELDS`). ``joint``: the
+    estimates of the pass's wheels whose strikes overlap another's, by index into
+    ``analysis.wheels`` (:meth:`~detector.estimate.Estimator.joint_estimates`, made once per
+    pass by :func:`assess_analysis`); None: found here."""
     vtype = _vehicle_type(wheel, vehicle_type)
     blocking = [r for r in wheel.reasons if _PENDING not in r]
     covered = wheel.covered_m >= wheel.circumference_m
@@ -143,7 +148,13 @@ def assess_wheel(
     observable = not impacts_ or any(i.observable for i in impacts_)
     estimate: WheelEstimate | None = None
     if covered and observable:
-        estimate = est.estimate(wheel, analysis)
+        index = next((n for n, w in enumerate(analysis.wheels) if w is wheel), None)
+        if joint is not None and index is not None and index in joint:
+            estimate = joint[index]
+        elif joint is not None and index is not None:  # overlaps nothing
+            estimate = est.estimate_alone(wheel, analysis, radius_m=wheel.wheel_radius_m)
+        else:
+            estimate = est.estimate(wheel, analysis, radius_m=wheel.wheel_radius_m)
     defect = estimate.defect if estimate is not None else wheel.defect_type
     height: HeightEstimate | None = None
     if estimate is not None and defect in ("healthy", "scale", "flat"):
@@ -220,7 +231,84 @@ def assess_analysis(
     """:func:`assess_pass` of an analysis already made."""
     est = estimator(library)
     pol = policy or load_policy()
-    return [assess_wheel(w, analysis, est, pol, vehicle_type=vehicle_type) for w in analysis.wheels]
+    joint = est.joint_estimates(analysis)  # strikes that overlap: matched together, once
+    return [
+        assess_wheel(w, analysis, est, pol, vehicle_type=vehicle_type, joint=joint)
+        for w in analysis.wheels
+    ]
+
+
+def track_findings(analysis: PassAnalysis) -> list[dict[str, Any]]:
+    """The pass's track defects as findings of their own, for the track's maintainers: one
+    JSON-ready dict per defect (``rail``, ``position_m``, ``bay``, ``bay_fraction``,
+    ``wheels_struck``, ``wheels_on_rail``, ``mean_dynamic_pad_force_kn``,
+    ``mean_contact_force_kn``, ``max_contact_force_kn``, ``wheels`` and ``unseparated`` as
+    ``{vehicle, axle, side}``, ``description``); docs/detector.md, "Assessment"."""
+    out = []
+    for d in analysis.health.track_defects:
+        out.append(
+            {
+                "rail": d.rail,
+                "position_m": _round(d.position_m, 3),
+                "bay": d.bay,
+                "bay_fraction": _round(d.bay_fraction, 3),
+                "wheels_struck": d.wheels_struck,
+                "wheels_on_rail": d.wheels_on_rail,
+                "mean_dynamic_pad_force_kn": _round(d.mean_dynamic_pad_force_n / 1e3, 2),
+                "mean_contact_force_kn": _round(d.mean_contact_force_n / 1e3, 2),
+                "max_contact_force_kn": _round(d.max_contact_force_n / 1e3, 2),
+                "wheels": [{"vehicle": v, "axle": a, "side": s} for v, a, s in d.wheels],
+                "unseparated": [{"vehicle": v, "axle": a, "side": s} for v, a, s in d.unseparated],
+                "description": d.description,
+            }
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class PassAssessment:
+    """A whole pass assessed: ``wheels`` (the rows of :func:`assess_pass`, one per wheel) and
+    ``track_findings`` (:func:`track_findings`: defects of the track, not of the wheels)."""
+
+    wheels: list[dict[str, Any]]
+    track_findings: list[dict[str, Any]]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"wheels": self.wheels, "track_findings": self.track_findings}
+
+
+def assess_analysis_report(
+    analysis: PassAnalysis,
+    *,
+    vehicle_type: str | None = None,
+    library: Library | Estimator | str | Path | None = None,
+    policy: Policy | None = None,
+) -> PassAssessment:
+    """:func:`assess_analysis` with the pass-level result: the wheels' rows and the track
+    findings."""
+    rows = assess_analysis(analysis, vehicle_type=vehicle_type, library=library, policy=policy)
+    return PassAssessment(rows, track_findings(analysis))
+
+
+def assess_pass_report(
+    pass_: Pass,
+    *,
+    vehicle_type: str | None = None,
+    library: Library | Estimator | str | Path | None = None,
+    policy: Policy | None = None,
+) -> PassAssessment:
+    """:func:`assess_pass` with the pass-level result: the wheels' rows (the same) and the
+    track findings (none for a pass that could not be analysed)."""
+    if vehicle_type is not None and vehicle_type not in VEHICLE_TYPES:
+        raise ValueError(f"vehicle_type: '{vehicle_type}' is not one of {', '.join(VEHICLE_TYPES)}")
+    try:
+        analysis = analyse(pass_)
+    except PassAnalysisError as exc:
+        rows = unanalysable(pass_, f"not assessed: the pass could not be analysed ({exc})", policy)
+        return PassAssessment(rows, [])
+    return assess_analysis_report(
+        analysis, vehicle_type=vehicle_type, library=library, policy=policy
+    )
 
 
 def assess_pass(
@@ -286,9 +374,13 @@ def unanalysable(pass_: Pass, reason: str, policy: Policy | None = None) -> list
 __all__ = [
     "FIELDS",
     "EstimateConfig",
+    "PassAssessment",
     "assess_analysis",
+    "assess_analysis_report",
     "assess_pass",
+    "assess_pass_report",
     "assess_wheel",
     "estimator",
     "physics_model",
+    "track_findings",
 ]

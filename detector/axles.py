@@ -267,6 +267,9 @@ class AxleIdentity:
     vehicle_type: str
     orientation: str
     n_axles: int
+    wheel_radius_m: float | None = None  # from the vehicle register, when the consist gives it
+    nominal_axle_load_n: float | None = None  # likewise (both wheels) [N]
+    nominal_vehicle_load_n: float | None = None  # the vehicle's nominal total load [N]
 
 
 def bogies_from_spacing(offsets_m: FloatArray, bogie_gap_m: float) -> list[list[int]]:
@@ -327,6 +330,8 @@ def identify(
         m = len(axles)
         for j, k in enumerate(axles):
             axle_no = j + 1 if orientation != "b_end_leading" else m - j
+            wheelset = v.wheelset(axle_no) if v is not None else None
+            axle_load = wheelset.nominal_load_kn if wheelset is not None else None
             out[k] = AxleIdentity(
                 vehicle=number,
                 axle=axle_no,
@@ -334,5 +339,10 @@ def identify(
                 vehicle_type=v.vehicle_type if v is not None else "unknown",
                 orientation=orientation,
                 n_axles=m,
+                wheel_radius_m=v.radius_of(axle_no) if v is not None else None,
+                nominal_axle_load_n=None if axle_load is None else 1e3 * axle_load,
+                nominal_vehicle_load_n=(
+                    None if v is None or v.nominal_load_kn is None else 1e3 * v.nominal_load_kn
+                ),
             )
     return out, notes

@@ -48,6 +48,14 @@ class ErrorCode(StrEnum):
     """The pass lasts longer than the configured limit."""
     LAYOUT_MISMATCH = "layout_mismatch"
     """The station layout and calibration do not agree with the pad-load channels."""
+    TOO_MANY_CHANNELS = "too_many_channels"
+    """More pad-load channels than a station records (``mcap_profile.MAX_CHANNELS``)."""
+    UNCOMPRESSED_TOO_LARGE = "uncompressed_too_large"
+    """A chunk, or the chunks of a file together, decompress to more than the reader's cap."""
+    INVERTED_LOAD = "inverted_load"
+    """The wheels' loads are negative on half the channels or more: the load's sign is
+    inverted (the profile's loads are compression positive; a gain of the wrong sign, tension
+    positive sensors, or swapped wires)."""
 
 
 class RecordingError(ValueError):

@@ -25,6 +25,7 @@ Pure numerics; SI units inside but for the library's kN, km/h and mm (named so).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -124,6 +125,15 @@ class EstimateConfig:
     """v_ref of the model discrepancy [km/h]."""
     discrepancy_step_mm: float = 0.01
     """Grid on which the height distribution is convolved with the discrepancy [mm]."""
+    overlap_s: float = 0.03
+    """Strikes of two wheels of one rail closer in time than this may overlap on the same
+    sensors (a strike rings for ~0.75 m of travel, the signature spans −5 … +15 ms): they are
+    matched jointly (:meth:`Estimator.joint_estimates`) [s]."""
+    overlap_reach_m: float = 4.0
+    """… and closer than this along the rail [m]."""
+    overlap_rounds: int = 5
+    """Most rounds of the joint match's subtract-and-refit (it stops when no wheel's best
+    match moves)."""
 
     def discrepancy_sigma_mm(
         self, height_mm: FloatArray, speed_kmh: float | FloatArray
@@ -149,6 +159,9 @@ class Match:
     start_s: float
     measured_kn: NDArray[np.float32]
     predicted_kn: NDArray[np.float32]
+    hypothesis: int = field(default=-1, repr=False, compare=False)
+    """Index of the MAP hypothesis (internal: the joint match predicts from it)."""
+    radius_index: int = field(default=-1, repr=False, compare=False)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -186,6 +199,9 @@ class WheelEstimate:
         The interval reaches the library's highest height (the height may be larger).
     match
         The best match of the wheel's strongest impact (None without an impact).
+    joint_rounds, joint_settled
+        Where its strikes overlap another wheel's: rounds of the joint match, and whether it
+        settled (0 and True for a wheel matched alone).
     notes
         Anything the reader should know (clamped speed or load, track mismatch).
     """
@@ -202,6 +218,10 @@ class WheelEstimate:
     match: Match | None
     notes: tuple[str, ...] = ()
     _cdf: tuple[FloatArray, FloatArray] | None = field(default=None, repr=False, compare=False)
+    joint_rounds: int = 0
+    """Rounds of the joint match with overlapping strikes of other wheels (0: matched alone)."""
+    joint_settled: bool = True
+    """The joint match reached its fixed point (no wheel's best match moved)."""
 
     def p_above(self, limit_mm: float) -> float:
         """P(h > limit_mm) from the posterior."""
@@ -582,6 +602,49 @@ class _NodeCurves:
         return cls(tuple(dyn.shape), flat, np.ascontiguousarray(flat.T))
 
 
+def _alignment(
+    model: LibraryModel, d: FloatArray, t: FloatArray, xi0s: FloatArray, v: float
+) -> tuple[np.ndarray, ...]:
+    """Where a measured signature's samples fall in the library's curves, at every alignment.
+
+    ``d``: each sensor's distance ahead of the wheel at the strike's peak [m]; ``t``: the
+    samples' times from the peak [s]; ``xi0s``: the alignments (the wheel's place relative to
+    the defect's centre at the peak) [m]; ``v``: speed [m/s]. Each sensor's place ahead of the
+    defect centre [bays] gives its sensor offset o and the defect centre's place p in its bay
+    (0 … 1); p is interpolated between the library's positions (p = 1 is position 0 of the next
+    bay: the sensor one lower). Returns the position and sensor rows of the two positions
+    around p (pa, ka, pb, kb: (g, J)), whether both sensors are in the library (ok), the
+    position weight wp (g, J), the sample index ia and weight wx in ξ (g, N) and whether ξ is
+    inside the library's window (g, N)."""
+    pos = model.positions
+    ext_pos = np.append(pos, 1.0) if pos[0] == 0.0 else pos
+    n_k = len(model.offsets)
+    k0 = int(model.offsets[0])
+    z = (d[None, :] + xi0s[:, None]) / model.spacing  # (g, J)
+    o = np.ceil(z - 1e-9).astype(int)
+    p = o - z
+    ia_p = np.clip(np.searchsorted(ext_pos, p, side="right") - 1, 0, len(ext_pos) - 1)
+    ib_p = np.minimum(ia_p + 1, len(ext_pos) - 1)
+    span = ext_pos[ib_p] - ext_pos[ia_p]
+    wp = np.where(span > 0, (p - ext_pos[ia_p]) / np.where(span > 0, span, 1.0), 0.0)
+    wp = np.clip(wp, 0.0, 1.0)
+
+    def sensor(ip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        wrap = ip >= len(pos)
+        k = np.where(wrap, o - 1, o) - k0
+        return np.where(wrap, 0, ip), k
+
+    pa, ka = sensor(ia_p)
+    pb, kb = sensor(ib_p)
+    ok = (ka >= 0) & (ka < n_k) & (kb >= 0) & (kb < n_k)
+    ka, kb = np.clip(ka, 0, n_k - 1), np.clip(kb, 0, n_k - 1)
+    xi = xi0s[:, None] + v * t[None, :]  # (g, N)
+    ia = np.clip(np.searchsorted(model.xi, xi, side="right") - 1, 0, len(model.xi) - 2)
+    wx = np.clip((xi - model.xi[ia]) / model.dxi, 0.0, 1.0).astype(np.float32)
+    inside = (xi >= model.xi[0]) & (xi <= model.xi[-1])
+    return pa, ka, pb, kb, ok, wp, ia, wx, inside
+
+
 class Estimator:
     """Matches wheels against one library (build once, use for many passes)."""
 
@@ -624,7 +687,222 @@ class Estimator:
         radius_m: float | None = None,
     ) -> WheelEstimate:
         """The estimate of one wheel of ``analysis`` (``radius_m``: the wheel's radius when
-        known, else every radius of the library is taken as equally likely)."""
+        known, else every radius of the library is taken as equally likely). A wheel whose
+        strike overlaps another wheel's is matched jointly with it (:meth:`joint_estimates`;
+        each wheel at its own recorded radius there)."""
+        key = _wheel_key(wheel)
+        pairs = self._overlaps(analysis)
+        if any(key in (_wheel_key(analysis.wheels[a]), _wheel_key(analysis.wheels[b]))
+               for (a, _), (b, _) in pairs):  # fmt: skip
+            joint = self.joint_estimates(analysis, pairs)
+            for w, e in joint.items():
+                if _wheel_key(analysis.wheels[w]) == key:
+                    return e
+        return self._estimate_one(wheel, analysis, radius_m=radius_m)
+
+    # -- strikes that overlap: matched jointly
+
+    def judged(self, wheel: WheelAnalysis) -> list[Impact]:
+        """The impacts the estimate matches: the wheel's own that enough sensors saw."""
+        return [i for i in wheel.wheel_impacts if i.observable]
+
+    def _overlaps(self, analysis: PassAnalysis) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+        """Pairs of strikes ((wheel, impact), (wheel, impact)), indices into ``analysis.wheels``
+        and each wheel's ``impacts``, of two wheels of one rail close enough in time and along
+        the rail that each may ring in the other's signature."""
+        cfg = self.config
+        sign = 1.0 if analysis.direction == "increasing" else -1.0
+        strikes = []
+        for w, wheel in enumerate(analysis.wheels):
+            if wheel.covered_m < wheel.circumference_m:
+                continue  # not estimated
+            judged = set(map(id, self.judged(wheel)))
+            for i, imp in enumerate(wheel.impacts):
+                if id(imp) in judged:
+                    strikes.append((w, i, imp))
+        pairs = []
+        for n, (wa, ia, a) in enumerate(strikes):
+            for wb, ib, b in strikes[n + 1 :]:
+                if wb == wa or a.rail != b.rail:
+                    continue
+                if abs(a.time_s - b.time_s) > cfg.overlap_s:
+                    continue
+                if abs(sign * (a.position_m - b.position_m)) > cfg.overlap_reach_m + 1e-9:
+                    continue
+                pairs.append(((wa, ia), (wb, ib)))
+        return pairs
+
+    def joint_estimates(
+        self,
+        analysis: PassAnalysis,
+        pairs: list[tuple[tuple[int, int], tuple[int, int]]] | None = None,
+    ) -> dict[int, WheelEstimate]:
+        """Estimates of the wheels whose strikes overlap another wheel's on the same sensors,
+        by index into ``analysis.wheels`` (the others are not in it).
+
+        The measured signature of a strike is the sum of the strikes that ring in it. Each
+        wheel keeps its own hypotheses; the sum is matched by subtract-and-refit (backfitting,
+        Hastie & Tibshirani 1990, *Generalized Additive Models*, ch. 4; a Gauss–Seidel sweep
+        over the wheels): every wheel's strikes are matched with the other wheels' predicted
+        strikes (their best match, at their own speed, load and alignment) taken out of its
+        signatures, in pass order, each wheel's best match updated before the next is fitted,
+        until no wheel's best match (hypothesis, radius, alignment: a discrete point) moves —
+        a fixed point, where each wheel's estimate is the one given the others' — or
+        ``overlap_rounds`` rounds (the note says so). The first wheel of the first round is
+        matched alone (no prediction of the others yet)."""
+        pairs = self._overlaps(analysis) if pairs is None else pairs
+        if not pairs:
+            return {}
+        sources: dict[tuple[int, int], list[tuple[int, int]]] = {}
+        for a, b in pairs:
+            sources.setdefault(a, []).append(b)
+            sources.setdefault(b, []).append(a)
+        group = sorted({w for a, b in pairs for w in (a[0], b[0])})
+        predictions: dict[tuple[int, int], tuple[Any, ...]] = {}
+        node_cache: dict[tuple[int, Any, float], np.ndarray] = {}
+        out: dict[int, WheelEstimate] = {}
+        ratio = self.track_scale(analysis)[0]
+        settled = False
+        rounds = 0
+        for rounds in range(1, max(1, self.config.overlap_rounds) + 1):
+            moved = False
+            for w in group:
+                wheel = analysis.wheels[w]
+                impacts = list(wheel.impacts)
+                for i, imp in enumerate(impacts):
+                    srcs = [s for s in sources.get((w, i), []) if s in predictions]
+                    if srcs:
+                        impacts[i] = self._less(imp, [predictions[s] for s in srcs], analysis)
+                alone = dataclasses.replace(wheel, impacts=tuple(impacts))
+                est = self._estimate_one(alone, analysis, radius_m=_radius_of(wheel))
+                for i, imp in enumerate(impacts):
+                    if (w, i) not in sources:
+                        continue
+                    pred = self._prediction(alone, imp, analysis, ratio, node_cache)
+                    old = predictions.get((w, i))
+                    if old is None or old[:4] != pred[:4]:
+                        moved = True
+                    predictions[(w, i)] = pred
+                out[w] = est
+            if not moved and rounds > 1:
+                settled = True
+                break
+        for w, est in out.items():
+            others = sorted({s[0] for (ww, _), ss in sources.items() if ww == w for s in ss})
+            with_ = ", ".join(
+                f"vehicle {analysis.wheels[o].vehicle} axle {analysis.wheels[o].axle} "
+                f"{analysis.wheels[o].side}"
+                for o in others
+            )
+            note = f"its strike overlaps that of {with_} on the same sensors: matched jointly " + (
+                f"(settled after {rounds} rounds)"
+                if settled
+                else f"(still moving after {rounds} rounds: less certain)"
+            )
+            out[w] = dataclasses.replace(est, notes=(*est.notes, note), joint_rounds=rounds,
+                                         joint_settled=settled)  # fmt: skip
+        return out
+
+    def _prediction(
+        self,
+        wheel: WheelAnalysis,
+        imp: Impact,
+        analysis: PassAnalysis,
+        ratio: float,
+        node_cache: dict[tuple[int, Any, float], np.ndarray],
+    ) -> tuple[Any, ...]:
+        """The best match of one strike (the other wheels' strikes taken out of it), at the
+        wheel's heaviest grid node: (hypothesis, radius index, alignment, node, its curves,
+        the strike, speed [m/s]) — what :meth:`_less` predicts it from."""
+        cfg = self.config
+        speed = wheel.speed_m_s * 3.6
+        nodes = self.node_weights(speed, wheel.static_load_n / 1e3)
+        (iv, il), _ = max(nodes.items(), key=lambda kv: kv[1])
+        key = (iv, il, round(speed, 6))
+        if key not in node_cache:
+            node_cache[key] = self.model.at_node(iv, il, speed)[0]
+        dyn_c = node_cache[key]
+        _, track_note = self.track_scale(analysis)
+        mismatch = max(0.0, abs(ratio - 1) - cfg.track_tolerance) if track_note else 0.0
+        floor_kn = max(analysis.health.noise_floor_n.get(wheel.rail, 200.0), 1.0) / 1e3
+        r_weights = self._radius_weights(_radius_of(wheel))
+        _, m = self._impact(imp, _NodeCurves.of(dyn_c), r_weights, floor_kn, speed, ratio, mismatch)
+        return (m.hypothesis, m.radius_index, round(m.xi0_m, 6), (iv, il), dyn_c, imp, speed / 3.6)
+
+    def _less(
+        self, target: Impact, sources: list[tuple[Any, ...]], analysis: PassAnalysis
+    ) -> Impact:
+        """``target`` with the predicted strikes of ``sources`` (other wheels') taken out of its
+        signature."""
+        sign = 1.0 if analysis.direction == "increasing" else -1.0
+        ratio = self.track_scale(analysis)[0]
+        sig = target.signature
+        measured = np.asarray(sig.dynamic_n, dtype=float)
+        present = np.any(measured != 0.0, axis=0)
+        total = np.zeros_like(measured)
+        t_rel = sig.start_s + np.arange(measured.shape[1]) / sig.sample_rate_hz
+        for hyp_i, r_i, xi0, _node, dyn_c, src, v in sources:
+            # target's sensors seen from the source wheel at its strike's peak, and the
+            # target's samples in the source's time
+            dq = sign * (target.position_m - src.position_m)
+            d = np.asarray(sig.distance_m, dtype=float) + dq
+            t = t_rel + (target.time_s - src.time_s)
+            total += 1e3 * ratio * self.predict(dyn_c, hyp_i, r_i, xi0, d, t, v)
+        corrected = np.where(present[None, :], measured - total, 0.0).astype(np.float32)
+        return dataclasses.replace(target, signature=dataclasses.replace(sig, dynamic_n=corrected))
+
+    def predict(
+        self,
+        dyn_c: np.ndarray,
+        hypothesis: int,
+        radius_index: int,
+        xi0_m: float,
+        distance_m: FloatArray,
+        time_s: FloatArray,
+        speed_m_s: float,
+    ) -> FloatArray:
+        """The library's dynamic pad force [kN] of one hypothesis at one radius and alignment,
+        at sensors ``distance_m`` ahead of the wheel at the strike's peak and at times
+        ``time_s`` from it; 0 outside the library's sensors and window. ``dyn_c``: a grid
+        node's curves (c, r, p, K, S) (:meth:`LibraryModel.at_node`)."""
+        model = self.model
+        row = self.hyp.mix[hypothesis]
+        cols = np.flatnonzero(row)
+        if not len(cols):
+            return np.zeros((len(distance_m), len(time_s)))
+        curve = np.tensordot(row[cols], dyn_c[cols, radius_index], axes=(0, 0))  # (p, K, S)
+        pa, ka, pb, kb, ok, wp, ia, wx, inside = _alignment(
+            model, np.asarray(distance_m, dtype=float), np.asarray(time_s, dtype=float),
+            np.array([xi0_m]), speed_m_s,
+        )  # fmt: skip
+        i0, x1 = ia[0], wx[0].astype(float)
+        a = curve[pa[0], ka[0]]  # (J, S)
+        b = curve[pb[0], kb[0]]
+        va = a[:, i0] * (1 - x1) + a[:, i0 + 1] * x1
+        vb = b[:, i0] * (1 - x1) + b[:, i0 + 1] * x1
+        w1 = wp[0][:, None]
+        out = (1 - w1) * va + w1 * vb
+        return np.asarray(np.where(ok[0][:, None] & inside[0][None, :], out, 0.0))
+
+    def estimate_alone(
+        self,
+        wheel: WheelAnalysis,
+        analysis: PassAnalysis,
+        *,
+        radius_m: float | None = None,
+    ) -> WheelEstimate:
+        """The estimate of one wheel on its own signatures (no joint match: for a wheel whose
+        strikes overlap no other's, or to compare)."""
+        return self._estimate_one(wheel, analysis, radius_m=radius_m)
+
+    def _estimate_one(
+        self,
+        wheel: WheelAnalysis,
+        analysis: PassAnalysis,
+        *,
+        radius_m: float | None = None,
+    ) -> WheelEstimate:
+        """The estimate of one wheel on its own signatures."""
         model, cfg, hyp = self.model, self.config, self.hyp
         speed = wheel.speed_m_s * 3.6
         load = wheel.static_load_n / 1e3
@@ -646,7 +924,7 @@ class Estimator:
         force, det, hforce = model.at(speed, load, signatures=False)[1:]
         r_weights = self._radius_weights(radius_m)
         floor_kn = max(analysis.health.noise_floor_n.get(wheel.rail, 200.0), 1.0) / 1e3
-        impacts = [i for i in wheel.wheel_impacts if i.observable]
+        impacts = self.judged(wheel)
         hf_mean = float((r_weights[:, None] * hforce).sum(axis=0).mean())
         # force of every hypothesis: position-averaged, radius-weighted
         f_curve = np.einsum("r,crp->c", r_weights, force) / force.shape[2]
@@ -801,36 +1079,8 @@ class Estimator:
         d = np.asarray(sig.distance_m, dtype=float)
         v = speed_kmh / 3.6
         xi0s = np.arange(cfg.xi0_min_m, cfg.xi0_max_m + 1e-9, cfg.xi0_step_m)
-        pos = model.positions
-        ext_pos = np.append(pos, 1.0) if pos[0] == 0.0 else pos
+        pa, ka, pb, kb, ok, wp, ia, wx, inside = _alignment(model, d, t, xi0s, v)
         n_k = len(model.offsets)
-        k0 = int(model.offsets[0])
-        # predicted (c, r, g, J, N) for the native curves, vectorised over alignments g and
-        # sensors j: each sensor's place ahead of the defect centre [bays] gives its sensor
-        # offset o and the defect centre's place p in its bay (0 … 1); p is interpolated between
-        # the library's positions (p = 1 is position 0 of the next bay: the sensor one lower)
-        z = (d[None, :] + xi0s[:, None]) / model.spacing  # (g, J)
-        o = np.ceil(z - 1e-9).astype(int)
-        p = o - z
-        ia_p = np.clip(np.searchsorted(ext_pos, p, side="right") - 1, 0, len(ext_pos) - 1)
-        ib_p = np.minimum(ia_p + 1, len(ext_pos) - 1)
-        span = ext_pos[ib_p] - ext_pos[ia_p]
-        wp = np.where(span > 0, (p - ext_pos[ia_p]) / np.where(span > 0, span, 1.0), 0.0)
-        wp = np.clip(wp, 0.0, 1.0)
-
-        def sensor(ip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            wrap = ip >= len(pos)
-            k = np.where(wrap, o - 1, o) - k0
-            return np.where(wrap, 0, ip), k
-
-        pa, ka = sensor(ia_p)
-        pb, kb = sensor(ib_p)
-        ok = (ka >= 0) & (ka < n_k) & (kb >= 0) & (kb < n_k)
-        ka, kb = np.clip(ka, 0, n_k - 1), np.clip(kb, 0, n_k - 1)
-        xi = xi0s[:, None] + v * t[None, :]  # (g, N)
-        ia = np.clip(np.searchsorted(model.xi, xi, side="right") - 1, 0, len(model.xi) - 2)
-        wx = np.clip((xi - model.xi[ia]) / model.dxi, 0.0, 1.0).astype(np.float32)
-        inside = (xi >= model.xi[0]) & (xi <= model.xi[-1])
         # bilinear in (position, ξ), gathered straight from the flattened (p, K, S) axes
         n_c, n_r, _, _, n_x = curves.shape
         flat, flat_t = curves.flat, curves.flat_t
@@ -913,6 +1163,8 @@ class Estimator:
             start_s=float(sig.start_s),
             measured_kn=(measured * ratio).astype(np.float32),
             predicted_kn=(np.where(mask, best, 0.0) * ratio).astype(np.float32),
+            hypothesis=int(hi),
+            radius_index=int(ri),
         )
         return ll_h, match
 
@@ -1078,8 +1330,24 @@ def with_discrepancy(
 def estimate_pass(
     analysis: PassAnalysis, estimator: Estimator, wheels: Sequence[WheelAnalysis] | None = None
 ) -> list[WheelEstimate]:
-    """Estimates of ``wheels`` (default: every wheel of the analysis)."""
-    return [estimator.estimate(w, analysis) for w in (wheels or analysis.wheels)]
+    """Estimates of ``wheels`` (default: every wheel of the analysis); wheels whose strikes
+    overlap are matched jointly, once."""
+    joint = estimator.joint_estimates(analysis)
+    by_key = {_wheel_key(analysis.wheels[w]): e for w, e in joint.items()}
+    return [
+        by_key.get(_wheel_key(w)) or estimator.estimate(w, analysis)
+        for w in (wheels or analysis.wheels)
+    ]
+
+
+def _radius_of(wheel: WheelAnalysis) -> float | None:
+    """The wheel's radius from the vehicle register, where the pass records it."""
+    r = getattr(wheel, "wheel_radius_m", None)
+    return None if r is None else float(r)
+
+
+def _wheel_key(wheel: WheelAnalysis) -> tuple[int, int, str]:
+    return (wheel.axle_index, wheel.vehicle, wheel.rail)
 
 
 def select_library(analysis: PassAnalysis, estimators: Sequence[Estimator]) -> Estimator:

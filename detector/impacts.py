@@ -13,11 +13,13 @@
    quasi-static model leaves (larger next to a badly supported sleeper). The following statistic
    is the dynamic part in floors; an impact is a peak above ``threshold_sigma`` floors whose
    dynamic pad force is at least ``min_dynamic_n``, while the wheel is within half a bay of the
-   working sensors; peaks of one wheel closer than half a wheel circumference are one impact.
+   working sensors; peaks of one wheel closer than half a wheel circumference are one impact
+   (a peak heard from another wheel hides no clear strike of the wheel's own).
    *Attribution*: the strike's spread over the rail's sensors (peak dynamic part per sensor)
    must match a strike at this wheel (a profile decaying as e^(−d/a) from it) better than at any
-   other wheel of the same rail within 4 m, in the zone or beyond it; a bogie-mate's strike
-   heard through the rail is dropped.
+   other wheel of the same rail within 4 m, in the zone or beyond it — or, fitted as strikes at
+   all of them at once (non-negative least squares), hold a strike of this wheel's own beside
+   a bogie-mate's at the same moment; a bogie-mate's strike heard through the rail is dropped.
 4. **What is reported.** Time; where the wheel was (station track position, sleeper bay, place in
    the bay); the peak pad force and peak dynamic pad force at the sensors that see it; the
    estimated contact force (below); the dynamic ratio (estimated peak contact force / static wheel
@@ -40,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d
+from scipy.optimize import nnls
 from scipy.signal import find_peaks
 
 FloatArray = NDArray[np.float64]
@@ -95,7 +98,8 @@ class RawImpact:
     dynamic_pad_n: float
     contact_n: float
     signature: ImpactSignature
-    attributed: bool  # the spread fits a strike of this wheel best
+    attributed: bool  # the spread fits a strike of this wheel (best, or beside a bogie-mate's)
+    own_amplitude_n: float = 0.0  # its own amplitude in the joint fit (0: the best single fit)
 
 
 def observable_mask(
@@ -159,6 +163,29 @@ def dynamic_part(
     return out
 
 
+def _one_per_revolution(
+    kept: list[tuple[int, bool, float]],
+    follow: FloatArray,
+    dynamic: FloatArray,
+    distance: int,
+    clear_n: float,
+) -> list[tuple[int, bool, float]]:
+    """Peaks of one wheel closer than ``distance`` samples (half a revolution) are one, the
+    largest — but a peak heard from another wheel (not attributed) does not hide a clear strike
+    of the wheel's own (attributed, dynamic pad force ≥ ``clear_n``: a dip's strike next to a
+    bogie-mate's scale strike); a weaker own peak is hidden, as before, by any larger one."""
+    order = sorted(range(len(kept)), key=lambda n: -float(follow[kept[n][0]]))
+    chosen: list[int] = []
+    for n in order:
+        pk, attributed = kept[n][0], kept[n][1]
+        near = [m for m in chosen if abs(kept[m][0] - pk) < distance]
+        clear = attributed and float(dynamic[pk]) >= clear_n
+        if any(kept[m][1] for m in near) if clear else near:
+            continue
+        chosen.append(n)
+    return [kept[n] for n in sorted(chosen, key=lambda n: kept[n][0])]
+
+
 def find_impacts(
     loads: FloatArray,
     dyn: FloatArray,
@@ -180,11 +207,15 @@ def find_impacts(
     threshold_sigma: float,
     min_dynamic_n: float,
     min_sensors: int,
+    joint_min_n: float = 8000.0,
+    joint_share: float = 0.25,
 ) -> tuple[list[RawImpact], dict[str, float]]:
     """Every impact of every wheel (see the module docstring); and each rail's noise floor [N].
 
     ``base`` is each channel's offset + drift at the full rate (to report pad forces);
-    ``circumference_m`` the assumed circumference of each axle's wheels.
+    ``circumference_m`` the assumed circumference of each axle's wheels. A strike that fits a
+    bogie-mate's best is still this wheel's where the joint fit gives this wheel an amplitude
+    of at least ``joint_min_n`` and ``joint_share`` of the largest.
     """
     n_ax = len(offsets)
     reach = reach_bays * spacing
@@ -213,7 +244,6 @@ def find_impacts(
         z = dyn[chans] / ch_floor[:, None]
         grid_q, obs = observable[rail]
         q_lo, q_hi = float(q[chans].min()) - 0.5 * spacing, float(q[chans].max()) + 0.5 * spacing
-        others = [kk for kk in range(n_ax)]
         for k in range(n_ax):
             u = s_t - offsets[k]
             lo = int(np.searchsorted(u, q_lo, side="left"))
@@ -228,25 +258,40 @@ def find_impacts(
             follow = np.where(ok, zf, 0.0)
             v_mean = max(float((u[hi - 1] - u[lo]) / max(t[hi - 1] - t[lo], 1e-9)), 0.1)
             distance = max(1, int(0.5 * circumference_m[k] / v_mean * fs))
-            peaks, _ = find_peaks(follow, height=threshold_sigma, distance=distance)
+            # peaks a few cm apart at least; then one per half revolution (below)
+            short = max(1, int(0.1 / v_mean * fs))
+            peaks, _ = find_peaks(follow, height=threshold_sigma, distance=short)
             kept = []
             for pk in peaks:
                 i = lo + int(pk)
-                # attribution: the strike's spread over the rail's sensors must fit a strike at
-                # this wheel better than at any other wheel of the rail (in the zone or not)
+                # attribution: the strike's spread over the rail's sensors, fitted as strikes at
+                # this wheel and at every other wheel of the rail within 4 m (in the zone or
+                # not), non-negative amplitudes: the strike is this wheel's where its own
+                # amplitude is the largest, or where it is a strike of its own beside a
+                # bogie-mate's at the same moment (both explained together, neither absorbed)
                 win = slice(max(0, i - 20), min(len(t), i + 21))
                 amp = np.maximum(dyn[chans, win].max(axis=1), 0.0)
-                best_k, best_fit = k, -np.inf
-                for kk in others:
-                    uk = float(s_t[i] - offsets[kk])
-                    if abs(uk - float(s_t[i] - offsets[k])) > 4.0:
-                        continue
-                    e = np.exp(-np.abs(q[chans] - uk) / spacing)
-                    fit_q = float(amp @ e) / float(np.sqrt(e @ e) + 1e-12)
-                    if fit_q > best_fit:
-                        best_k, best_fit = kk, fit_q
-                kept.append((pk, best_k == k))
-            for pk, attributed in kept:
+                u_k = float(s_t[i] - offsets[k])
+                near_k = [kk for kk in range(n_ax) if abs(float(s_t[i] - offsets[kk]) - u_k) <= 4.0]
+                prof = np.array(
+                    [
+                        np.exp(-np.abs(q[chans] - float(s_t[i] - offsets[kk])) / spacing)
+                        for kk in near_k
+                    ]
+                ).T
+                best_k = near_k[
+                    int(np.argmax(amp @ prof / (np.sqrt((prof**2).sum(axis=0)) + 1e-12)))
+                ]
+                own = 0.0
+                if best_k != k and prof.shape[1] > 1:
+                    coef, _ = nnls(prof, amp)
+                    own = float(coef[near_k.index(k)])
+                    joint = own >= joint_min_n and own >= joint_share * float(coef.max())
+                    kept.append((pk, joint, own))
+                else:
+                    kept.append((pk, best_k == k, own))
+            kept = _one_per_revolution(kept, follow, df, distance, 2.0 * joint_min_n)
+            for pk, attributed, own in kept:
                 i = lo + int(pk)
                 qk = float(u[i])
                 d_all = np.abs(q[chans] - qk)
@@ -289,6 +334,7 @@ def find_impacts(
                         contact_n=contact,
                         signature=signature,
                         attributed=attributed,
+                        own_amplitude_n=own,
                     )
                 )
     return impacts, floors

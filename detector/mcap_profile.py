@@ -9,6 +9,7 @@ Foxglove; the samples travel as base64 little-endian float32 in block messages.
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Sequence
 from typing import Any
@@ -19,9 +20,11 @@ from detector.records import GroundTruth, PassMetadata, Rail, Sensor, StationLay
 
 PROFILE = "scalewatch-pass"
 """Value of the MCAP header's ``profile`` field."""
-VERSION = 1
-"""Profile version this code writes and reads."""
-SUPPORTED_VERSIONS = frozenset({VERSION})
+VERSION = 2
+"""Newest profile version this code reads and writes. Version 2 adds the vehicle register's
+data to the consist (``nominal_load_kn``, ``wheel_radius_m``, ``wheelsets``); a pass without
+them is written as version 1 (:attr:`~detector.records.PassMetadata.profile_version`)."""
+SUPPORTED_VERSIONS = frozenset({1, VERSION})
 VERSION_RECORD = "scalewatch-pass"
 """Name of the MCAP metadata record that holds ``version`` (before any chunk or message)."""
 
@@ -52,6 +55,43 @@ PREVIEW_RATE_HZ = 1000.0
 """Nominal rate of the preview channel [Hz]."""
 DEFAULT_BLOCK_SAMPLES = 1000
 """Samples per block message that our writer uses."""
+
+# --- plausibility limits: what a wayside station records (docs/recording-format.md, "Limits")
+
+MAX_CHANNELS = 256
+"""Most pad-load channels in one pass (128 instrumented sleepers on both rails); more is the
+error ``too_many_channels``."""
+MIN_SAMPLE_RATE_HZ = 100.0
+"""Lowest sample rate accepted [Hz]; below it is ``invalid_record``."""
+MAX_SAMPLE_RATE_HZ = 100_000.0
+"""Highest sample rate accepted [Hz]; above it is ``invalid_record``."""
+MAX_DURATION_S = 3600.0
+"""Longest pass the profile allows whatever the configured limit [s]; longer is ``too_long``."""
+
+SAMPLE_BYTES = 128
+"""Uncompressed bytes one sample of one channel may take in a file, everything included [bytes]:
+its base64 (5.3 bytes), the framing of its block message (45 bytes for a block of one sample)
+and its share of the preview (about 51 bytes per value at rates up to 1.5 kHz)."""
+RECORD_BYTES = 16 << 20
+"""Uncompressed bytes a file may hold besides its samples [bytes]: schemas, channels, /pass,
+/station, /truth, /detector/... and topics of other names."""
+MAX_CHUNK_BYTES = 64 << 20
+"""Largest chunk, uncompressed, the reader accepts [bytes] (64 times the 1 MiB chunks the mcap
+writers make by default); a larger one is ``uncompressed_too_large``, refused before it is
+decompressed."""
+
+
+def uncompressed_budget(sample_rates_hz: Sequence[float], max_duration_s: float) -> int:
+    """Uncompressed bytes the chunks of a file may hold in all [bytes].
+
+    ``RECORD_BYTES`` plus ``SAMPLE_BYTES`` for every sample the pad-load channels declared so
+    far (at ``sample_rates_hz``) may hold in ``max_duration_s`` [s] (at most ``MAX_DURATION_S``).
+    More is ``uncompressed_too_large``: the reader stops there.
+    """
+    duration = min(max_duration_s, MAX_DURATION_S)
+    samples = sum(math.ceil(min(rate, MAX_SAMPLE_RATE_HZ) * duration) for rate in sample_rates_hz)
+    return RECORD_BYTES + samples * SAMPLE_BYTES
+
 
 RECORD_MODELS: dict[str, tuple[str, type[BaseModel]]] = {
     TOPIC_PASS: (SCHEMA_PASS, PassMetadata),

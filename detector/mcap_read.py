@@ -44,15 +44,29 @@ from detector.records import (
 MAGIC = b"\x89MCAP0\r\n"
 MAX_RECORD_BYTES = 1 << 31
 """Largest record the reader accepts [bytes]."""
-MAX_CHUNK_BYTES = 1 << 30
-"""Largest uncompressed chunk the reader accepts [bytes]."""
+MAX_CHUNK_BYTES = mp.MAX_CHUNK_BYTES
+"""Largest uncompressed chunk the reader accepts [bytes] (the profile's limit)."""
+_CHUNK_SLACK = 1 << 20
+"""How much longer than MAX_CHUNK_BYTES a chunk record may be (its compressed data)."""
 _PIECE = 1 << 24
+_INFLATE_PIECE = 1 << 20
+_CHUNK_OPCODES = frozenset({Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE})
 _HEADER_MAX = 1 << 20
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
 _RECORD_HEAD = struct.Struct("<BQ")
 
 M = TypeVar("M", bound=BaseModel)
 R = TypeVar("R")
+
+
+def _first_bytes(head: bytes) -> str:
+    """How a file that is not MCAP begins, in words: its first bytes in hex, and as text where
+    they are printable (a JSON or CSV file sent by mistake says so)."""
+    if not head:
+        return "is empty"
+    text = head.decode("ascii", errors="replace")
+    readable = f' ("{text}")' if text.isprintable() and "\ufffd" not in text else ""
+    return f"starts with {head.hex(' ').upper()}{readable}"
 
 
 def _err(code: ErrorCode, message: str) -> RecordingError:
@@ -143,7 +157,7 @@ class _Source:
         return opcode, length
 
 
-def _parse(reader: Any, body: bytes, what: str) -> Any:
+def _parse(reader: Any, body: bytes | bytearray, what: str) -> Any:
     """A record parsed by the mcap package, or RecordingError(corrupt)."""
     try:
         return reader(ReadDataStream(io.BytesIO(body)))
@@ -151,26 +165,47 @@ def _parse(reader: Any, body: bytes, what: str) -> Any:
         raise _err(ErrorCode.CORRUPT, f"{what} does not parse: {exc}") from exc
 
 
-def _decompress(chunk: Chunk, offset: int) -> bytes:
-    """Uncompressed records of a chunk, with the size and CRC checked."""
+def _too_large(where: str, size: int, limit: int) -> RecordingError:
+    return _err(
+        ErrorCode.UNCOMPRESSED_TOO_LARGE,
+        f"{where} claims {size} uncompressed bytes, more than the limit of {limit} bytes",
+    )
+
+
+def _inflate_zstd(compressed: bytes, size: int) -> bytearray:
+    """At most ``size + 1`` bytes of a zstd chunk, decompressed piece by piece into one buffer
+    (the output stops there, whatever the data would expand to)."""
+    out = bytearray(size + 1)
+    view = memoryview(out)
+    got = 0
+    with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(compressed)) as reader:
+        while got <= size:
+            n = reader.readinto(view[got : min(got + _INFLATE_PIECE, size + 1)])
+            if not n:
+                break
+            got += n
+    view.release()
+    del out[got:]
+    return out
+
+
+def _decompress(chunk: Chunk, offset: int, limit: int = MAX_CHUNK_BYTES) -> bytes | bytearray:
+    """Uncompressed records of a chunk, with the size and CRC checked.
+
+    A chunk that claims more than ``limit`` bytes is refused before anything is decompressed;
+    decompression stops one byte past the size the chunk claims, so a chunk that lies about its
+    size never makes the reader hold more than ``limit + 1`` bytes.
+    """
     size = chunk.uncompressed_size
     where = f"chunk at byte {offset}"
-    if size > MAX_CHUNK_BYTES:
-        raise _err(ErrorCode.CORRUPT, f"{where} claims {size} uncompressed bytes")
+    if size > limit:
+        raise _too_large(where, size, limit)
+    data: bytes | bytearray
     try:
         if chunk.compression == "":
             data = chunk.data
         elif chunk.compression == "zstd":
-            reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data))
-            pieces = []
-            left = size + 1
-            while left > 0:
-                piece = reader.read(left)
-                if not piece:
-                    break
-                pieces.append(piece)
-                left -= len(piece)
-            data = b"".join(pieces)
+            data = _inflate_zstd(chunk.data, size)
         elif chunk.compression == "lz4":
             data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
         else:
@@ -222,6 +257,11 @@ class _Assembler:
 
     def __init__(self, max_duration_s: float) -> None:
         self.max_duration_s = max_duration_s
+        self.pad_count = 0
+        self.uncompressed = 0
+        """Uncompressed bytes of the chunks read so far."""
+        self.budget = mp.uncompressed_budget((), max_duration_s)
+        """What ``uncompressed`` may reach with the channels declared so far."""
         self.version: int | None = None
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, _Channel] = {}
@@ -256,6 +296,16 @@ class _Assembler:
                 f"first {what}",
             )
 
+    def charge(self, n: int, where: str) -> None:
+        """Count ``n`` more uncompressed bytes; ``uncompressed_too_large`` past the budget."""
+        if self.uncompressed + n > self.budget:
+            raise _err(
+                ErrorCode.UNCOMPRESSED_TOO_LARGE,
+                f"{where}: the chunks decompress to more than {self.budget} bytes, the limit "
+                f"for {self.pad_count} pad-load channels of at most {self.max_duration_s:g} s "
+                "(docs/recording-format.md, Limits)",
+            )
+
     def schema(self, record: Schema) -> None:
         known = self.schemas.get(record.id)
         if known is not None and known != record:
@@ -276,7 +326,16 @@ class _Assembler:
             self._check_encoding(record)
         entry = _Channel(topic, kind, record)
         if kind == "pad":
+            self.pad_count += 1
+            if self.pad_count > mp.MAX_CHANNELS:
+                raise _err(
+                    ErrorCode.TOO_MANY_CHANNELS,
+                    f"more than {mp.MAX_CHANNELS} pad-load channels (the limit; {topic} is "
+                    f"channel {self.pad_count})",
+                )
             entry.pad = self._pad_channel(record)
+            self.budget += mp.uncompressed_budget((entry.pad.rate,), self.max_duration_s)
+            self.budget -= mp.RECORD_BYTES
         self.channels[record.id] = entry
         self.topics[topic] = record.id
 
@@ -349,11 +408,19 @@ class _Assembler:
         rate = values[mp.META_SAMPLE_RATE]
         if rate <= 0:
             raise _err(ErrorCode.INVALID_RECORD, f"{record.topic}: sample_rate_hz must be > 0")
+        if not mp.MIN_SAMPLE_RATE_HZ <= rate <= mp.MAX_SAMPLE_RATE_HZ:
+            raise _err(
+                ErrorCode.INVALID_RECORD,
+                f"{record.topic}: sample_rate_hz = {text} is outside what a station records "
+                f"({mp.MIN_SAMPLE_RATE_HZ:g} to {mp.MAX_SAMPLE_RATE_HZ:g} Hz)",
+            )
         sensor = Sensor(sleeper=sleeper, rail=rail, unit=unit, position_m=values[mp.META_POSITION])
         return _PadChannel(sensor, rate)
 
     # --- messages -----------------------------------------------------------------------
-    def message(self, channel_id: int, log_time: int, buf: bytes, start: int, end: int) -> None:
+    def message(
+        self, channel_id: int, log_time: int, buf: bytes | bytearray, start: int, end: int
+    ) -> None:
         entry = self.channels.get(channel_id)
         if entry is None:
             raise _err(
@@ -369,20 +436,22 @@ class _Assembler:
         elif entry.kind == "detector":
             self._detector(entry.topic, log_time, buf[start:end])
 
-    def _record(self, entry: _Channel, payload: bytes) -> None:
+    def _record(self, entry: _Channel, payload: bytes | bytearray) -> None:
         if entry.messages > 1:
             raise _err(ErrorCode.INVALID_RECORD, f"{entry.topic} must hold exactly one message")
         _, model = mp.RECORD_MODELS[entry.topic]
         self.records[entry.topic] = _validate_json(model, payload, entry.topic)
 
-    def _detector(self, topic: str, log_time: int, payload: bytes) -> None:
+    def _detector(self, topic: str, log_time: int, payload: bytes | bytearray) -> None:
         data = _json_object(payload, f"{topic} message")
         try:
             self.detector.append(DetectorMessage(topic=topic, log_time_ns=log_time, data=data))
         except ValidationError as exc:
             raise _err(ErrorCode.INVALID_RECORD, f"{topic}: {validation_message(exc)}") from exc
 
-    def _block(self, topic: str, pad: _PadChannel, log_time: int, payload: bytes) -> None:
+    def _block(
+        self, topic: str, pad: _PadChannel, log_time: int, payload: bytes | bytearray
+    ) -> None:
         where = f"{topic}: block {len(pad.blocks) + 1}"
         data = _json_object(payload, where)
         text = data.get("samples")
@@ -455,6 +524,8 @@ class _Assembler:
         truth = self.records.get(mp.TOPIC_TRUTH)
         assert isinstance(metadata, PassMetadata) and isinstance(layout, StationLayout)
         assert truth is None or isinstance(truth, GroundTruth)
+        assert self.version is not None
+        check_register_version(metadata, self.version)
         first = channels[0].first_ns
         assert first is not None
         p = Pass(
@@ -497,7 +568,7 @@ class _Assembler:
             )
 
 
-def _json_object(payload: bytes, where: str) -> dict[str, Any]:
+def _json_object(payload: bytes | bytearray, where: str) -> dict[str, Any]:
     try:
         data = json.loads(payload)
     except (ValueError, UnicodeDecodeError, RecursionError) as exc:
@@ -507,20 +578,40 @@ def _json_object(payload: bytes, where: str) -> dict[str, Any]:
     return data
 
 
-def _validate_json(model: type[M], payload: bytes, where: str) -> M:
+def _validate_json(model: type[M], payload: bytes | bytearray, where: str) -> M:
     try:
         return model.model_validate_json(payload)
     except ValidationError as exc:
         raise _err(ErrorCode.INVALID_RECORD, f"{where}: {validation_message(exc)}") from exc
 
 
-def _chunk_records(data: bytes, offset: int, assembler: _Assembler) -> None:
-    """Dispatch the records inside one uncompressed chunk."""
+def check_register_version(metadata: PassMetadata, version: int) -> None:
+    """Register data in the consist needs profile version 2 (RecordingError otherwise)."""
+    field = metadata.register_field
+    if field is not None and version < 2:
+        raise _err(
+            ErrorCode.INVALID_RECORD,
+            f"/pass: {field} is register data of profile version 2; the file says version "
+            f"{version}",
+        )
+
+
+def _chunk_records(data: bytes | bytearray, offset: int, assembler: _Assembler) -> None:
+    """Dispatch the records inside one uncompressed chunk, counting its bytes against the
+    budget of the channels declared so far (those of this chunk included)."""
     pos, n = 0, len(data)
+    where = f"chunk at byte {offset}"
     while pos < n:
+        assembler.charge(pos, where)
         if pos + 9 > n:
-            raise _err(ErrorCode.CORRUPT, f"chunk at byte {offset}: a record header is cut off")
+            raise _err(ErrorCode.CORRUPT, f"{where}: a record header is cut off")
         opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        if opcode not in _CHUNK_OPCODES:
+            raise _err(
+                ErrorCode.CORRUPT,
+                f"{where}: a record with opcode {opcode:#04x} at byte {pos} of the chunk; a "
+                "chunk holds only schema, channel and message records",
+            )
         pos += 9
         end = pos + length
         if end > n:
@@ -532,9 +623,11 @@ def _chunk_records(data: bytes, offset: int, assembler: _Assembler) -> None:
         elif opcode == Opcode.CHANNEL:
             assembler.channel(_parse(Channel.read, data[pos:end], "a channel record"))
         pos = end
+    assembler.charge(n, where)
+    assembler.uncompressed += n
 
 
-def _message(data: bytes, pos: int, end: int, assembler: _Assembler, what: str) -> None:
+def _message(data: bytes | bytearray, pos: int, end: int, assembler: _Assembler, what: str) -> None:
     if end - pos < _MESSAGE_HEAD.size:
         raise _err(ErrorCode.CORRUPT, f"{what} is shorter than a message header")
     channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, pos)
@@ -561,8 +654,11 @@ def read_mcap(stream: IO[bytes], *, max_duration_s: float = DEFAULT_MAX_DURATION
     if magic != MAGIC:
         if magic and MAGIC.startswith(magic):
             raise _err(ErrorCode.TRUNCATED, f"the file ends after {len(magic)} bytes")
-        shown = magic[:8] if magic else b"(an empty file)"
-        raise _err(ErrorCode.NOT_MCAP, f"the file does not start with the MCAP magic: {shown!r}")
+        raise _err(
+            ErrorCode.NOT_MCAP,
+            f"this is not an MCAP recording: it {_first_bytes(magic)}, where an MCAP file "
+            "starts with the bytes 89 4D 43 41 50 30 0D 0A",
+        )
     assembler = _Assembler(max_duration_s)
     opcode, length = src.record_head("the header record")
     if opcode != Opcode.HEADER or length > _HEADER_MAX:
@@ -600,6 +696,12 @@ def _data_section(src: _Source, assembler: _Assembler) -> None:
             raise _err(ErrorCode.CORRUPT, f"unexpected record (opcode {opcode}) at byte {start}")
         if opcode == Opcode.CHUNK:
             assembler.require_version("chunk")
+            if length > MAX_CHUNK_BYTES + _CHUNK_SLACK:  # never read into memory
+                raise _err(
+                    ErrorCode.CORRUPT,
+                    f"the chunk record at byte {start} claims {length} bytes, more than a "
+                    f"chunk may be ({MAX_CHUNK_BYTES + _CHUNK_SLACK} bytes)",
+                )
             body = src.read(length, "a chunk record")
             chunk: Chunk = _parse(Chunk.read, body, f"the chunk at byte {start}")
             del body

@@ -79,7 +79,9 @@ def write_mcap(
         enable_data_crcs=True,
     )
     writer.start(profile=mp.PROFILE, library=library or f"scalewatch {_version()}")
-    writer.add_metadata(mp.VERSION_RECORD, {"version": str(mp.VERSION)})
+    # the lowest version that holds the content: readers of version 1 read a pass without
+    # register data
+    writer.add_metadata(mp.VERSION_RECORD, {"version": str(p.metadata.profile_version)})
     start = p.start_time_ns
 
     def json_channel(topic: str, schema_name: str, schema: bytes) -> int:

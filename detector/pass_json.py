@@ -16,14 +16,16 @@ from __future__ import annotations
 import base64
 import binascii
 import json
+import os
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from detector import mcap_profile as mp
 from detector.errors import ErrorCode, RecordingError
-from detector.mcap_read import validation_message
+from detector.mcap_read import check_register_version, validation_message
 from detector.passes import DEFAULT_MAX_DURATION_S, Pass, validate_pass
 from detector.records import (
     DetectorMessage,
@@ -37,17 +39,28 @@ from detector.records import (
 
 SCHEMA_ID = "https://scalewatch.example/schemas/recording-pass-v1.json"
 
+MAX_JSON_VALUES = 250_000
+"""Most JSON values (counted as commas, objects and arrays) a document may hold: a pass needs
+a few hundred besides its sample strings (a few thousand with a long consist and its truth),
+and each value costs the parser tens of bytes, so a body of tiny values is refused
+(``invalid_record``) before it is parsed."""
+
 
 class JsonChannel(BaseModel):
     """One pad-load channel with all its samples."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    sleeper: int = Field(ge=1, description="sleeper number")
+    sleeper: int = Field(ge=1, strict=True, description="sleeper number")
     rail: Rail = Field(description="rail, looking towards increasing track position")
     unit: str = Field(mp.DEFAULT_UNIT, description="unit of the calibrated load (N, kN, MN, lbf)")
-    sample_rate_hz: float = Field(gt=0, description="sample rate [Hz]")
-    position_m: float = Field(description="track position of the sensor [m]")
+    sample_rate_hz: float = Field(
+        ge=mp.MIN_SAMPLE_RATE_HZ,
+        le=mp.MAX_SAMPLE_RATE_HZ,
+        strict=True,
+        description="sample rate [Hz] (a JSON number, within what a station records)",
+    )
+    position_m: float = Field(strict=True, description="track position of the sensor [m]")
     samples: str = Field(
         description="samples as stored: little-endian IEEE 754 float32, base64",
         json_schema_extra={"contentEncoding": "base64"},
@@ -60,11 +73,15 @@ class PassDocument(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     profile: Literal["scalewatch-pass"] = Field(description="always scalewatch-pass")
-    version: Literal[1] = Field(description="profile version")
+    version: Literal[1, 2] = Field(
+        description="profile version (2 when the consist carries register data)"
+    )
     metadata: PassMetadata
     layout: StationLayout
     start_time_ns: NanosecondsInt = Field(description="time of the first sample of every channel")
-    channels: tuple[JsonChannel, ...] = Field(description="one entry per pad-load sensor")
+    channels: tuple[JsonChannel, ...] = Field(
+        max_length=mp.MAX_CHANNELS, description="one entry per pad-load sensor"
+    )
     truth: GroundTruth | None = Field(None, description="ground truth of a synthetic pass")
     detector: tuple[DetectorMessage, ...] = Field((), description="results of analysis tools")
 
@@ -97,7 +114,7 @@ def pass_to_json(p: Pass) -> str:
     )
     document = PassDocument(
         profile="scalewatch-pass",
-        version=1,
+        version=p.metadata.profile_version,
         metadata=p.metadata,
         layout=p.layout,
         start_time_ns=p.start_time_ns,
@@ -119,10 +136,49 @@ def pass_from_json(
         ``not_json``, ``unknown_profile``, ``unknown_version``, ``invalid_record`` (naming the
         field), or a content error as for an MCAP file.
     """
+    return _from_object(_loads(data), max_duration_s)
+
+
+def read_pass_json(
+    path: str | os.PathLike[str], *, max_duration_s: float = DEFAULT_MAX_DURATION_S
+) -> Pass:
+    """Read and validate the JSON form of a pass from a file, as :func:`pass_from_json`.
+
+    The file is read once and decoded to text (the bytes are dropped), the text is parsed and
+    dropped before the samples are decoded, and the channel count and the duration are checked
+    (from the lengths of the base64 strings) before any sample is decoded, each channel
+    straight into the samples array.
+    """
+    with open(path, "rb") as stream:
+        data = stream.read()
+    try:  # as json.loads decodes bytes (UTF-8, with or without BOM, UTF-16, UTF-32)
+        text = data.decode(json.detect_encoding(data), "surrogatepass")
+    except UnicodeDecodeError as exc:
+        raise RecordingError(ErrorCode.NOT_JSON, f"the body is not JSON: {exc}") from exc
+    del data
+    obj = _loads(text)
+    del text
+    return _from_object(obj, max_duration_s)
+
+
+def _loads(data: str | bytes | bytearray) -> Any:
+    if isinstance(data, str):
+        values = data.count(",") + data.count("{") + data.count("[")
+    else:
+        values = data.count(b",") + data.count(b"{") + data.count(b"[")
+    if values > MAX_JSON_VALUES:
+        raise RecordingError(
+            ErrorCode.INVALID_RECORD,
+            f"the document holds about {values} JSON values, more than the limit of "
+            f"{MAX_JSON_VALUES} (a pass needs a few hundred besides its samples)",
+        )
     try:
-        obj = json.loads(data)
+        return json.loads(data)
     except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise RecordingError(ErrorCode.NOT_JSON, f"the body is not JSON: {exc}") from exc
+
+
+def _from_object(obj: Any, max_duration_s: float) -> Pass:
     if not isinstance(obj, dict):
         raise RecordingError(ErrorCode.NOT_JSON, "the body is JSON but not a JSON object")
     if obj.get("profile") != mp.PROFILE:
@@ -134,12 +190,21 @@ def pass_from_json(
     if type(version) is not int or version not in mp.SUPPORTED_VERSIONS:
         raise RecordingError(
             ErrorCode.UNKNOWN_VERSION,
-            f"profile version {version!r}; this reader knows version {mp.VERSION}",
+            f"profile version {version!r}; this reader knows version "
+            f"{', '.join(map(str, sorted(mp.SUPPORTED_VERSIONS)))}",
+        )
+    channels = obj.get("channels")
+    if isinstance(channels, list) and len(channels) > mp.MAX_CHANNELS:
+        raise RecordingError(
+            ErrorCode.TOO_MANY_CHANNELS,
+            f"channels: {len(channels)} pad-load channels, more than the limit of "
+            f"{mp.MAX_CHANNELS}",
         )
     try:
         document = PassDocument.model_validate(obj)
     except ValidationError as exc:
         raise RecordingError(ErrorCode.INVALID_RECORD, validation_message(exc)) from exc
+    check_register_version(document.metadata, document.version)
     return _to_pass(document, max_duration_s)
 
 
@@ -154,39 +219,21 @@ def _to_pass(document: PassDocument, max_duration_s: float) -> Pass:
             ErrorCode.INCONSISTENT_CHANNELS, f"channels differ in sample rate [Hz]: {listing}"
         )
     rate = channels[0].sample_rate_hz
+    limit = min(max_duration_s, mp.MAX_DURATION_S)
     longest = max(len(c.samples) for c in channels) * 3 // 16
-    if longest / rate > max_duration_s:
+    if longest / rate > limit:
         raise RecordingError(
             ErrorCode.TOO_LONG,
-            f"the pass lasts about {longest / rate:.1f} s, longer than the limit of "
-            f"{max_duration_s:g} s",
+            f"the pass lasts about {longest / rate:.1f} s, longer than the limit of {limit:g} s",
         )
-    rows = []
-    for c in channels:
-        topic = mp.pad_load_topic(c.sleeper, c.rail)
-        try:
-            raw = base64.b64decode(c.samples, validate=True)
-        except (binascii.Error, ValueError) as exc:
-            raise RecordingError(
-                ErrorCode.INVALID_RECORD, f"{topic}: samples are not base64"
-            ) from exc
-        if len(raw) % 4:
-            raise RecordingError(
-                ErrorCode.INVALID_RECORD, f"{topic}: {len(raw)} bytes of samples, not float32"
-            )
-        rows.append(np.frombuffer(raw, dtype="<f4"))
-    counts = {
-        mp.pad_load_topic(c.sleeper, c.rail): row.size
-        for c, row in zip(channels, rows, strict=True)
-    }
-    if len(set(counts.values())) > 1:
-        listing = ", ".join(f"{topic} {count}" for topic, count in counts.items())
-        raise RecordingError(
-            ErrorCode.INCONSISTENT_CHANNELS, f"channels differ in sample count: {listing}"
-        )
-    samples = np.empty((len(rows), rows[0].size), dtype=np.float32)
-    for i, row in enumerate(rows):
-        samples[i] = row
+    sizes = {_decoded_size(c.samples) for c in channels}
+    if len(sizes) == 1 and (size := sizes.pop()) % 4 == 0:
+        # Every channel will decode to the same number of samples: straight into the array.
+        samples = np.empty((len(channels), size // 4), dtype=np.float32)
+        for i, c in enumerate(channels):
+            samples[i] = _decode(c)
+    else:
+        samples = _stack([_decode(c) for c in channels], channels)
     sensors = tuple(
         Sensor(sleeper=c.sleeper, rail=c.rail, unit=c.unit, position_m=c.position_m)
         for c in channels
@@ -203,3 +250,40 @@ def _to_pass(document: PassDocument, max_duration_s: float) -> Pass:
     )
     validate_pass(p, max_duration_s=max_duration_s)
     return p
+
+
+def _decoded_size(text: str) -> int:
+    """Bytes the base64 ``text`` decodes to, if it is valid base64."""
+    tail = text[-2:]
+    return len(text) // 4 * 3 - (len(tail) - len(tail.rstrip("=")))
+
+
+def _decode(c: JsonChannel) -> NDArray[np.float32]:
+    topic = mp.pad_load_topic(c.sleeper, c.rail)
+    try:
+        raw = base64.b64decode(c.samples, validate=True)
+    except (binascii.Error, ValueError) as exc:
+        raise RecordingError(ErrorCode.INVALID_RECORD, f"{topic}: samples are not base64") from exc
+    if len(raw) % 4:
+        raise RecordingError(
+            ErrorCode.INVALID_RECORD, f"{topic}: {len(raw)} bytes of samples, not float32"
+        )
+    return np.frombuffer(raw, dtype="<f4")
+
+
+def _stack(
+    rows: list[NDArray[np.float32]], channels: tuple[JsonChannel, ...]
+) -> NDArray[np.float32]:
+    counts = {
+        mp.pad_load_topic(c.sleeper, c.rail): row.size
+        for c, row in zip(channels, rows, strict=True)
+    }
+    if len(set(counts.values())) > 1:
+        listing = ", ".join(f"{topic} {count}" for topic, count in counts.items())
+        raise RecordingError(
+            ErrorCode.INCONSISTENT_CHANNELS, f"channels differ in sample count: {listing}"
+        )
+    samples = np.empty((len(rows), rows[0].size), dtype=np.float32)
+    for i, row in enumerate(rows):
+        samples[i] = row
+    return samples

@@ -16,7 +16,9 @@ from datetime import UTC, datetime
 import numpy as np
 from numpy.typing import NDArray
 
+from detector import mcap_profile as mp
 from detector.errors import ErrorCode, RecordingError
+from detector.health import check_load_sign
 from detector.records import (
     ChannelCalibration,
     DetectorMessage,
@@ -97,19 +99,43 @@ class Pass:
         *,
         start_time_ns: int | None = None,
         truth: GroundTruth | None = None,
+        gains: Sequence[float] | NDArray[np.floating] | None = None,
+        offsets: Sequence[float] | NDArray[np.floating] | None = None,
     ) -> Pass:
-        """A pass from loads in newtons, stored in each sensor's unit with gain 1, offset 0.
+        """A pass from calibrated loads in newtons.
 
-        ``start_time_ns`` defaults to ``metadata.start_time``; the instrumented sleepers are
-        those of the sensors.
+        The samples are stored in each sensor's unit as the station would have recorded them
+        under the calibration ``load [unit] = gain × stored + offset`` of each sensor:
+        ``stored = (load / unit − offset) / gain``, and ``/station`` carries the gains and
+        offsets, so that :meth:`loads` gives ``loads_n`` back (to float32 precision).
+        ``gains`` (non-zero) and ``offsets`` (in the channel unit) hold one value per sensor;
+        they default to 1 and 0 (calibrated samples stored). ``start_time_ns`` defaults to
+        ``metadata.start_time``; the instrumented sleepers are those of the sensors.
+
+        Raises
+        ------
+        ValueError
+            A gain or offset list whose length is not the number of sensors, a zero or
+            non-finite gain, a non-finite offset.
         """
         sensors = tuple(sensors)
+        n = len(sensors)
+        gain = _per_sensor("gains", gains, 1.0, n)
+        offset = _per_sensor("offsets", offsets, 0.0, n)
+        if np.any(gain == 0):
+            raise ValueError(f"gains: sensor {int(np.argmin(np.abs(gain)))} has gain 0")
         scale = np.array([UNIT_TO_NEWTON.get(s.unit, math.nan) for s in sensors])
-        samples = (np.asarray(loads_n, dtype=np.float64) / scale[:, None]).astype(np.float32)
+        calibrated = np.asarray(loads_n, dtype=np.float64) / scale[:, None]
+        samples = ((calibrated - offset[:, None]) / gain[:, None]).astype(np.float32)
         layout = StationLayout(
             sleeper_spacing_m=sleeper_spacing_m,
             sleepers=tuple(sorted({s.sleeper for s in sensors})),
-            calibration=tuple(ChannelCalibration(sleeper=s.sleeper, rail=s.rail) for s in sensors),
+            calibration=tuple(
+                ChannelCalibration(
+                    sleeper=s.sleeper, rail=s.rail, gain=float(gain[i]), offset=float(offset[i])
+                )
+                for i, s in enumerate(sensors)
+            ),
         )
         start = ns_from_datetime(metadata.start_time) if start_time_ns is None else start_time_ns
         return cls(samples, sensors, float(sample_rate_hz), start, metadata, layout, truth)
@@ -160,6 +186,16 @@ class Pass:
         scale = np.array([UNIT_TO_NEWTON[u] for u in self.units])
         return (self.gains[:, None] * self.samples + self.offsets[:, None]) * scale[:, None]
 
+    def inverted_channels(self) -> NDArray[np.bool_]:
+        """The sensors whose loads are inverted (negative under the wheels), one flag per
+        sensor; RecordingError ``inverted_load`` when they are half or more of the sensors
+        that show the train (:func:`detector.health.check_load_sign`)."""
+        scale = np.array([UNIT_TO_NEWTON[u] for u in self.units])
+        topics = [s.topic for s in self.sensors]
+        return check_load_sign(
+            self.samples, self.gains, self.offsets, scale, self.sample_rate_hz, topics
+        )
+
     def sensor_index(self, sleeper: int, rail: str) -> int:
         """Row of ``samples`` that holds the sensor at ``sleeper`` on ``rail``."""
         for i, sensor in enumerate(self.sensors):
@@ -176,6 +212,20 @@ class Pass:
         return entry
 
 
+def _per_sensor(
+    name: str, values: Sequence[float] | NDArray[np.floating] | None, default: float, n: int
+) -> NDArray[np.float64]:
+    """One calibration value per sensor (``default`` for all when None); finite."""
+    if values is None:
+        return np.full(n, default)
+    out = np.asarray(values, dtype=np.float64).reshape(-1)
+    if out.size != n:
+        raise ValueError(f"{name}: {out.size} values for {n} sensors")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name}: sensor {int(np.argmin(np.isfinite(out)))} is not finite")
+    return out
+
+
 def _fail(code: ErrorCode, message: str) -> RecordingError:
     return RecordingError(code, message)
 
@@ -185,7 +235,9 @@ def validate_pass(p: Pass, *, max_duration_s: float = DEFAULT_MAX_DURATION_S) ->
 
     Checks, in order: not empty; array shape and type; sample rate; no duplicate sensor; known
     units; duration within ``max_duration_s`` [s]; finite samples; layout and calibration agree
-    with the sensors; the metadata start time agrees with the first sample's time.
+    with the sensors; the metadata start time agrees with the first sample's time; the loads
+    are compression positive (not inverted on half the channels or more:
+    :func:`detector.health.check_load_sign`).
     """
     if not p.sensors or p.samples.size == 0:
         raise _fail(ErrorCode.EMPTY_PASS, "the pass has no pad-load channel or no sample")
@@ -198,17 +250,36 @@ def validate_pass(p: Pass, *, max_duration_s: float = DEFAULT_MAX_DURATION_S) ->
         )
     if not (math.isfinite(p.sample_rate_hz) and p.sample_rate_hz > 0):
         raise _fail(ErrorCode.INVALID_RECORD, f"sample rate {p.sample_rate_hz} Hz is not positive")
+    _check_plausible(p)
     if not 0 <= p.start_time_ns < 2**64:
         raise _fail(ErrorCode.BAD_TIMESTAMPS, f"start time {p.start_time_ns} ns is out of range")
     _check_sensors(p.sensors)
-    if p.duration_s > max_duration_s:
+    limit = min(max_duration_s, mp.MAX_DURATION_S)
+    if p.duration_s > limit:
         raise _fail(
             ErrorCode.TOO_LONG,
-            f"the pass lasts {p.duration_s:.1f} s, longer than the limit of {max_duration_s:g} s",
+            f"the pass lasts {p.duration_s:.1f} s, longer than the limit of {limit:g} s",
         )
     _check_finite(p)
     _check_layout(p.sensors, p.layout)
     _check_start_time(p)
+    p.inverted_channels()
+
+
+def _check_plausible(p: Pass) -> None:
+    """Channel count and sample rate within what a station records (the profile's limits,
+    :mod:`detector.mcap_profile`)."""
+    if len(p.sensors) > mp.MAX_CHANNELS:
+        raise _fail(
+            ErrorCode.TOO_MANY_CHANNELS,
+            f"{len(p.sensors)} pad-load channels, more than the limit of {mp.MAX_CHANNELS}",
+        )
+    if not mp.MIN_SAMPLE_RATE_HZ <= p.sample_rate_hz <= mp.MAX_SAMPLE_RATE_HZ:
+        raise _fail(
+            ErrorCode.INVALID_RECORD,
+            f"sample_rate_hz: {p.sample_rate_hz:g} Hz is outside what a station records "
+            f"({mp.MIN_SAMPLE_RATE_HZ:g} to {mp.MAX_SAMPLE_RATE_HZ:g} Hz)",
+        )
 
 
 def _check_sensors(sensors: Sequence[Sensor]) -> None:

@@ -31,6 +31,7 @@ from detector.records import (
     Sensor,
     StationLayout,
     Vehicle,
+    Wheelset,
     WheelTruth,
 )
 
@@ -50,6 +51,7 @@ __all__ = [
     "StationLayout",
     "Vehicle",
     "WheelTruth",
+    "Wheelset",
     "json_schema",
     "pass_from_json",
     "pass_to_json",

@@ -63,8 +63,42 @@ class _Record(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
+MAX_AXLES_PER_VEHICLE = 64
+"""Most axles one vehicle of the consist may have (and ``wheelsets`` entries it may list)."""
+WHEEL_RADIUS_RANGE_M = (0.2, 0.7)
+"""Wheel radii a register entry may give [m] (worn freight 0.42, new locomotive 0.625)."""
+MAX_AXLE_LOAD_KN = 500.0
+"""Largest nominal axle load a register entry may give [kN] (heavy haul: 40 t ≈ 392 kN)."""
+
+
+class Wheelset(_Record):
+    """One axle of a vehicle as the vehicle register gives it (profile version 2).
+
+    Both wheels of an axle share the radius: they are turned together (the diameter
+    difference of a wheelset is held to a fraction of a millimetre).
+    """
+
+    axle: int = Field(
+        ge=1, le=MAX_AXLES_PER_VEHICLE, description="axle number, 1…n from the vehicle's A end"
+    )
+    wheel_radius_m: float | None = Field(
+        None,
+        ge=WHEEL_RADIUS_RANGE_M[0],
+        le=WHEEL_RADIUS_RANGE_M[1],
+        description="rolling radius of the axle's wheels [m], from the vehicle register",
+    )
+    nominal_load_kn: float | None = Field(
+        None, gt=0, le=MAX_AXLE_LOAD_KN, description="nominal axle load (both wheels) [kN]"
+    )
+
+
 class Vehicle(_Record):
-    """One vehicle of the consist, in the order the vehicles pass the station."""
+    """One vehicle of the consist, in the order the vehicles pass the station.
+
+    ``nominal_load_kn``, ``wheel_radius_m`` and ``wheelsets`` (profile version 2) come from
+    the vehicle register: the analysis uses the radius for the wheel's revolution and the
+    matching, and checks the weighed load against the nominal one (docs/recording-format.md).
+    """
 
     vehicle_id: str | None = Field(
         None, min_length=1, description="vehicle id: AEI tag, UIC number or the operator's id"
@@ -73,7 +107,57 @@ class Vehicle(_Record):
     orientation: Orientation = Field(
         "unknown", description="which end of the vehicle leads in the direction of travel"
     )
-    axles: int | None = Field(None, ge=1, le=64, description="number of axles, when known")
+    axles: int | None = Field(
+        None, ge=1, le=MAX_AXLES_PER_VEHICLE, description="number of axles, when known"
+    )
+    nominal_load_kn: float | None = Field(
+        None,
+        gt=0,
+        le=MAX_AXLES_PER_VEHICLE * MAX_AXLE_LOAD_KN,
+        description="nominal total load of the vehicle (its weight) [kN], from the register",
+    )
+    wheel_radius_m: float | None = Field(
+        None,
+        ge=WHEEL_RADIUS_RANGE_M[0],
+        le=WHEEL_RADIUS_RANGE_M[1],
+        description="rolling radius of all its wheels [m] (a wheelset's own radius wins)",
+    )
+    wheelsets: tuple[Wheelset, ...] | None = Field(
+        None,
+        max_length=MAX_AXLES_PER_VEHICLE,
+        description="register data of single axles, at most one entry per axle",
+    )
+
+    @model_validator(mode="after")
+    def _wheelsets(self) -> Vehicle:
+        seen: set[int] = set()
+        for i, entry in enumerate(self.wheelsets or ()):
+            if entry.axle in seen:
+                raise ValueError(f"wheelsets[{i}]: axle {entry.axle} appears twice")
+            if self.axles is not None and entry.axle > self.axles:
+                raise ValueError(
+                    f"wheelsets[{i}]: axle {entry.axle} of a vehicle with {self.axles} axles"
+                )
+            seen.add(entry.axle)
+        return self
+
+    def wheelset(self, axle: int) -> Wheelset | None:
+        """The register entry of one axle (from the A end), or None."""
+        for entry in self.wheelsets or ():
+            if entry.axle == axle:
+                return entry
+        return None
+
+    def radius_of(self, axle: int) -> float | None:
+        """The recorded wheel radius of one axle [m]: its wheelset's, else the vehicle's."""
+        entry = self.wheelset(axle)
+        if entry is not None and entry.wheel_radius_m is not None:
+            return entry.wheel_radius_m
+        return self.wheel_radius_m
+
+
+MAX_VEHICLES = 1000
+"""Most vehicles a consist may list (a 2.5 km freight train has about 170)."""
 
 
 class PassMetadata(_Record):
@@ -86,13 +170,30 @@ class PassMetadata(_Record):
     )
     train_id: str | None = Field(None, min_length=1, description="train id, when known")
     consist: tuple[Vehicle, ...] | None = Field(
-        None, description="vehicles in the order they pass the station, when known"
+        None,
+        max_length=MAX_VEHICLES,
+        description="vehicles in the order they pass the station, when known",
     )
 
     @field_validator("start_time")
     @classmethod
     def _to_utc(cls, value: datetime) -> datetime:
         return value.astimezone(UTC)
+
+    @property
+    def register_field(self) -> str | None:
+        """The first field of profile version 2 (register data) given, e.g.
+        ``consist[0].wheel_radius_m``; None when there is none."""
+        for i, vehicle in enumerate(self.consist or ()):
+            for name in ("nominal_load_kn", "wheel_radius_m", "wheelsets"):
+                if getattr(vehicle, name) is not None:
+                    return f"consist[{i}].{name}"
+        return None
+
+    @property
+    def profile_version(self) -> int:
+        """The lowest profile version that holds this metadata: 2 with register data, else 1."""
+        return 1 if self.register_field is None else 2
 
 
 class ChannelCalibration(_Record):

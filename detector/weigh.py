@@ -24,7 +24,9 @@ every sensor share S; the g_j are free and normalised to a median of 1, so that 
 a sensor under a badly supported sleeper do not bias the loads.
 
 Offset and drift come first, from each channel's quiet samples (no wheel within ``quiet_m``:
-before the train, after it, in long gaps), so that the shape's tails cannot lean on them. The fit
+before the train, after it, in long gaps), so that the shape's tails cannot lean on them; a
+channel with too few (a short quiet recording) takes its offset a little nearer the wheels
+(``near_quiet_m``), and a drift comes with its standard error (:func:`quiet_baseline`). The fit
 then alternates least-squares steps: (A) loads (first round); (B) each channel's g; (C) loads and
 the shape's α, β together (Gauss–Newton); (D) the axle offsets b_k (Gauss–Newton on S');
 then (E) the loads of each rail are scaled so that the model's impulse ∫F dt over the pass
@@ -129,6 +131,7 @@ class WeighResult:
     gain_error: FloatArray
     offset_n: FloatArray  # c_j at t = 0 [N]
     drift_n_per_s: FloatArray
+    drift_error_n_per_s: FloatArray  # standard error of d_j (∞: not fitted)
     influence: InfluenceLine
     offsets_m: FloatArray  # refined axle offsets b_k
     residual_n: FloatArray  # robust σ of each channel's residual (slow rate) [N]
@@ -228,35 +231,54 @@ def quiet_baseline(
     q: FloatArray,
     weight: FloatArray,
     quiet_m: float,
-) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    near_quiet_m: float | None = None,
+    min_samples: int = 10,
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
     """Offset at t = 0 [N] and drift [N/s] of each channel from its quiet samples.
 
     Quiet: no wheel within ``quiet_m`` of the sensor (before the train arrives, after it has
-    gone, in long gaps). A straight line through them; the offset alone (no drift) when they
-    span less than a fifth of the pass. Returns (offset, drift, has_quiet).
+    gone, in long gaps). A straight line through them; the offset alone (no drift, the median)
+    when they span less than a fifth of the pass. A channel with fewer than ``min_samples`` of
+    them (a short quiet recording: with 2 m before and after the train, the sensors in the
+    middle of a 5 m zone are never 4.5 m from every wheel) takes the samples with no wheel
+    within ``near_quiet_m`` instead (a wheel's pad force there is ≈ 0.1 % of its load); it
+    counts as without quiet samples (``has_quiet`` False: left out of the loads' impulse,
+    :func:`fit_quasi_static` step E). Returns (offset, drift, has_quiet, drift_error): the
+    drift's standard error [N/s] from the line's robust residual (∞ where no drift is fitted),
+    so that a line through a handful of samples at one end is not taken for a drift.
     """
     n_ch, m = slow.shape
     off = np.zeros(n_ch)
     drift = np.zeros(n_ch)
+    drift_err = np.full(n_ch, np.inf)
     has = np.zeros(n_ch, dtype=bool)
     span = float(t[-1] - t[0])
-    lo, hi = _windows(s_t, offsets, q, quiet_m)
+    distances = [quiet_m] if near_quiet_m is None else [quiet_m, near_quiet_m]
+    windows = [_windows(s_t, offsets, q, d) for d in distances]
     for j in range(n_ch):
-        cover = np.zeros(m + 1, dtype=np.int64)
-        np.add.at(cover, lo[j], 1)
-        np.add.at(cover, hi[j], -1)
-        near = np.cumsum(cover[:m]) > 0
-        ok = ~near & (weight[j] > 0)
-        if int(ok.sum()) < 10:
+        ok = np.zeros(m, dtype=bool)
+        tier = -1
+        for level, (lo, hi) in enumerate(windows):
+            cover = np.zeros(m + 1, dtype=np.int64)
+            np.add.at(cover, lo[j], 1)
+            np.add.at(cover, hi[j], -1)
+            ok = (np.cumsum(cover[:m]) == 0) & (weight[j] > 0)
+            if int(ok.sum()) >= min_samples:
+                tier = level
+                break
+        if tier < 0:
             continue
-        has[j] = True
+        has[j] = tier == 0
         tt, yy = t[ok], slow[j, ok]
         if float(tt.max() - tt.min()) > 0.2 * span:
             d, c = np.polyfit(tt, yy, 1)
+            resid = yy - (c + d * tt)
+            sigma = max(1.4826 * float(np.median(np.abs(resid))), 1.0)
+            drift_err[j] = sigma / float(np.sqrt(np.sum((tt - tt.mean()) ** 2)))
         else:
             d, c = 0.0, float(np.median(yy))
         off[j], drift[j] = c, d
-    return off, drift, has
+    return off, drift, has, drift_err
 
 
 def fit_quasi_static(
@@ -274,6 +296,7 @@ def fit_quasi_static(
     iterations: int = 6,
     outlier_sigma: float = 5.0,
     low_response: float = 0.5,
+    near_quiet_m: float | None = 4.0,
 ) -> WeighResult:
     """Fit the quasi-static model to the slow loads (see the module docstring).
 
@@ -299,6 +322,9 @@ def fit_quasi_static(
         Distance beyond which S is taken as zero [m].
     quiet_m
         A sensor is quiet when no wheel is nearer than this [m] (:func:`quiet_baseline`).
+    near_quiet_m
+        The offset of a channel with too few quiet samples comes from those with no wheel
+        nearer than this [m] (None: such a channel keeps offset 0).
     iterations
         Rounds of the steps.
     outlier_sigma
@@ -313,7 +339,9 @@ def fit_quasi_static(
     if np.any(np.diff(s_t) <= 0):  # the train must move forwards over the slow samples
         s_t = np.maximum.accumulate(s_t + 1e-9 * np.arange(m))
     offsets = trajectory.offsets_m.copy()
-    off, drift, has_quiet = quiet_baseline(slow, t, s_t, offsets, q, weight, quiet_m)
+    off, drift, has_quiet, drift_err = quiet_baseline(
+        slow, t, s_t, offsets, q, weight, quiet_m, near_quiet_m
+    )
     meas = slow - off[:, None] - drift[:, None] * t[None, :]
     y = meas.reshape(-1)
     alpha, beta = 1.2, 1.2
@@ -432,6 +460,7 @@ def fit_quasi_static(
         gain_error=gain_err,
         offset_n=off,
         drift_n_per_s=drift,
+        drift_error_n_per_s=drift_err,
         influence=InfluenceLine(alpha, beta, spacing_m, reach_m),
         offsets_m=offsets,
         residual_n=residual_sigma,

@@ -582,6 +582,9 @@ def test_error_codes_are_stable_and_documented() -> None:
         "empty_pass",
         "too_long",
         "layout_mismatch",
+        "too_many_channels",
+        "uncompressed_too_large",
+        "inverted_load",
     ]
     docs = (ROOT / "docs" / "recording-format.md").read_text()
     table = docs.split("## Errors", 1)[1].split("\n## ", 1)[0]

@@ -41,12 +41,20 @@ def footer(data: bytes) -> tuple[int, int, int]:
 
 
 @pytest.mark.parametrize(
-    "data",
-    [b"", b"hello world, this is text", b'{"profile": "scalewatch-pass"}', b"PK\x03\x04" * 8],
+    ("data", "said"),
+    [
+        (b"", "it is empty"),
+        (b"hello world, this is text", 'starts with 68 65 6C 6C 6F 20 77 6F ("hello wo")'),
+        (b'{"profile": "scalewatch-pass"}', '("{"profil")'),
+        (b"PK\x03\x04" * 8, "starts with 50 4B 03 04 50 4B 03 04,"),
+    ],
     ids=["empty", "text", "json", "zip"],
 )
-def test_not_mcap(data: bytes) -> None:
-    check(error_of(data), E.NOT_MCAP, "MCAP magic")
+def test_not_mcap(data: bytes, said: str) -> None:
+    """The message says what the file is not and how it begins, in hex and, where printable,
+    as text (never a Python bytes literal)."""
+    check(error_of(data), E.NOT_MCAP, "this is not an MCAP recording")
+    check(error_of(data), E.NOT_MCAP, said)
 
 
 @pytest.mark.parametrize("cut", [0.5, 0.1, 0.99], ids=["half", "tenth", "most"])
@@ -111,7 +119,7 @@ def test_unknown_profile(profile: str) -> None:
     check(error_of(VendorFile(profile=profile).build()), E.UNKNOWN_PROFILE, repr(profile))
 
 
-@pytest.mark.parametrize("version", ["2", "0", "one", "", "²", None])
+@pytest.mark.parametrize("version", ["3", "0", "one", "", "²", None])
 def test_unknown_version(version: str | None) -> None:
     error = error_of(VendorFile(version=version).build())
     check(error, E.UNKNOWN_VERSION, "no 'scalewatch-pass'" if version is None else repr(version))
@@ -453,7 +461,7 @@ def _channel(index: int, **changes: Any) -> list[dict[str, Any]]:
         (b"\xff\xfe", E.NOT_JSON, "not JSON"),
         ("[1, 2]", E.NOT_JSON, "not a JSON object"),
         (_document(profile="other"), E.UNKNOWN_PROFILE, "'other'"),
-        (_document(version=2), E.UNKNOWN_VERSION, "2"),
+        (_document(version=3), E.UNKNOWN_VERSION, "3"),
         (_document(version="1"), E.UNKNOWN_VERSION, "'1'"),
         (_document(version=True), E.UNKNOWN_VERSION, "True"),
         (_document(version=[1]), E.UNKNOWN_VERSION, "[1]"),
