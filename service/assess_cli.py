@@ -140,7 +140,10 @@ def run_assess(args: argparse.Namespace) -> int:
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    """The per-wheel table (no arrays) as CSV."""
+    """The per-wheel table (no arrays) as CSV, every cell neutralised against formula
+    injection (:func:`service.csv_cells.safe_cell`)."""
+    from service.csv_cells import safe_cell
+
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(CSV_FIELDS))
         writer.writeheader()
@@ -156,7 +159,9 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
                     "p_exceeds_1.0": p.get("1.0"),
                 }
             )
-            writer.writerow({k: "" if out.get(k) is None else out[k] for k in CSV_FIELDS})
+            writer.writerow(
+                {k: "" if out.get(k) is None else safe_cell(str(out[k])) for k in CSV_FIELDS}
+            )
 
 
 def _fmt(x: float | None, spec: str = ".2f") -> str:

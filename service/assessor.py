@@ -150,8 +150,10 @@ def policy_document() -> dict[str, Any]:
 
 def library_document() -> dict[str, Any]:
     """What the signature library the assessor uses is, as JSON: its manifest (name, entries,
-    model hash, code version, when and how it was built, the grid) and where it lies —
-    ``$SCALEWATCH_LIBRARY``, else the shipped default library."""
+    model hash, code version, when and how it was built, the grid, the sha256 of its arrays) —
+    the library of ``$SCALEWATCH_LIBRARY``, else the shipped default library. Where it lies on
+    the server's disk is not part of it (a client has no use for the path, an attacker has):
+    ``name`` and ``arrays_sha256`` tell libraries apart."""
     from detector.assessment import LIBRARY_ENV
     from simulator.library import LibraryError, default_library_path, read_manifest
 
@@ -160,10 +162,15 @@ def library_document() -> dict[str, Any]:
     try:
         manifest = read_manifest(path)
     except LibraryError as exc:
+        logging.getLogger("scalewatch.api").warning(
+            "the signature library at %s cannot be read: %s", path, exc
+        )
         raise Unavailable(
-            "library_unavailable", f"the signature library at {path} cannot be read: {exc}"
+            "library_unavailable",
+            f"the signature library {path.name!r} cannot be read ({type(exc).__name__}); the "
+            "server's log has the details",
         ) from exc
-    return {"path": str(path), **{k: v for k, v in manifest.items() if k != "arrays"}}
+    return {k: v for k, v in manifest.items() if k != "arrays"}
 
 
 FALLBACK_LIMITS_MM = {"passenger": 0.5, "freight": 1.0}

@@ -45,7 +45,7 @@ def alarm_url(alarm_id: int) -> str:
 def find_vehicle(session: Session, ident: str) -> Vehicle | None:
     """A vehicle by its id (the UIC number the stations report), else by the service's number."""
     vehicle = session.scalars(select(Vehicle).where(Vehicle.external_id == ident)).first()
-    if vehicle is None and ident.isdigit() and len(ident) < 10:
+    if vehicle is None and ident.isascii() and ident.isdigit() and len(ident) < 10:
         vehicle = session.get(Vehicle, int(ident))
     return vehicle
 

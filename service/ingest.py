@@ -24,12 +24,24 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
+from detector.errors import ErrorCode, RecordingError
+from detector.pass_json import read_pass_json
 from detector.passes import Pass as RecordedPass
 from detector.passes import datetime_from_ns
-from detector.recording import pass_from_json, read_pass
+from detector.recording import read_pass
 from service import jobs, storage
 from service.db import utcnow
-from service.models import AuditEvent, IdempotencyKey, Job, Pass, Station
+from service.models import (
+    CONTROL_CHARACTER,
+    STATION_ID_LENGTH,
+    TRAIN_ID_LENGTH,
+    VEHICLE_ID_LENGTH,
+    AuditEvent,
+    IdempotencyKey,
+    Job,
+    Pass,
+    Station,
+)
 from service.settings import Settings
 
 
@@ -56,10 +68,41 @@ class Outcome:
 
 
 def validate(path: Path, raw_format: str, max_duration_s: float) -> RecordedPass:
-    """Read the upload with the detector's reader (RecordingError if it is not a valid pass)."""
+    """Read the upload with the detector's reader (RecordingError if it is not a valid pass),
+    and check the identifiers the service would store (:func:`check_identifiers`)."""
     if raw_format == "json":
-        return pass_from_json(path.read_bytes(), max_duration_s=max_duration_s)
-    return read_pass(path, max_duration_s=max_duration_s)
+        recording = read_pass_json(path, max_duration_s=max_duration_s)
+    else:
+        recording = read_pass(path, max_duration_s=max_duration_s)
+    check_identifiers(recording)
+    return recording
+
+
+def check_identifiers(recording: RecordedPass) -> None:
+    """Refuse a recording whose station, train or vehicle ids would not fit their columns or
+    hold a control character: RecordingError ``invalid_record`` naming the field (a valid
+    recording for the detector, but not one the service can keep as it is)."""
+    meta = recording.metadata
+    fields: list[tuple[str, str | None, int]] = [("station_id", meta.station_id, STATION_ID_LENGTH)]
+    fields.append(("train_id", meta.train_id, TRAIN_ID_LENGTH))
+    for i, vehicle in enumerate(meta.consist or ()):
+        fields.append((f"consist[{i}].vehicle_id", vehicle.vehicle_id, VEHICLE_ID_LENGTH))
+    for name, value, length in fields:
+        if value is None:
+            continue
+        if len(value) > length:
+            raise RecordingError(
+                ErrorCode.INVALID_RECORD,
+                f"metadata {name}: {len(value)} characters; the service keeps ids of at most "
+                f"{length}",
+            )
+        found = CONTROL_CHARACTER.search(value)
+        if found is not None:
+            raise RecordingError(
+                ErrorCode.INVALID_RECORD,
+                f"metadata {name}: a control character (U+{ord(found.group()):04X}) at "
+                f"position {found.start()}; ids are printable text",
+            )
 
 
 def _replay(session: Session, principal: Principal, key: str | None, sha256: str) -> Outcome | None:

@@ -18,6 +18,7 @@ a test compares the two.
 
 from __future__ import annotations
 
+import re
 from datetime import datetime
 from typing import Any
 
@@ -58,6 +59,28 @@ ALARM_CLOSE_REASONS = (
 )
 DELIVERY_STATUSES = ("pending", "delivered", "failed")
 
+# Lengths of the text columns that hold what clients send: the one place the API's bounds
+# (service/api/fields.py) and ingestion's checks of a recording's identifiers come from.
+STATION_ID_LENGTH = 100
+TRAIN_ID_LENGTH = 200
+VEHICLE_ID_LENGTH = 100
+NAME_LENGTH = 200
+"""Key names, station names, webhook descriptions and secrets."""
+IDEMPOTENCY_KEY_LENGTH = 200
+URL_LENGTH = 2000
+NOTE_LENGTH = 2000
+"""Notes are ``Text`` columns; the API keeps them to this many characters."""
+INTEGER_MAX = 2**31 - 1
+"""The largest value of an ``Integer`` column (PostgreSQL ``INTEGER``): every id."""
+BIGINT_MAX = 2**63 - 1
+"""The largest value of a ``BigInteger`` column."""
+JSON_INTEGER_MAX = 2**53 - 1
+"""The largest integer every JSON client reads exactly (a double's): the bound of the
+``BigInteger`` values the API accepts (well below :data:`BIGINT_MAX`)."""
+CONTROL_CHARACTERS = "\\x00-\\x1f\\x7f-\\x9f"
+"""What no identifier may hold (C0, DEL, C1), as the body of a regex character class."""
+CONTROL_CHARACTER = re.compile(f"[{CONTROL_CHARACTERS}]")
+
 
 def _in(column: str, values: tuple[str, ...]) -> str:
     return f"{column} IN ({', '.join(repr(v) for v in values)})"
@@ -66,8 +89,8 @@ def _in(column: str, values: tuple[str, ...]) -> str:
 class Station(Base):
     __tablename__ = "stations"
 
-    id: Mapped[str] = mapped_column(String(100), primary_key=True)
-    name: Mapped[str | None] = mapped_column(String(200))
+    id: Mapped[str] = mapped_column(String(STATION_ID_LENGTH), primary_key=True)
+    name: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
     layout: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     library: Mapped[str | None] = mapped_column(String(200))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
@@ -82,7 +105,7 @@ class ApiKey(Base):
     key_hash: Mapped[str] = mapped_column(String(64), unique=True)
     prefix: Mapped[str] = mapped_column(String(16))
     role: Mapped[str] = mapped_column(String(20))
-    name: Mapped[str | None] = mapped_column(String(200))
+    name: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     rate_limit_per_minute: Mapped[int | None] = mapped_column(Integer)
@@ -108,7 +131,7 @@ class Pass(Base):
     recorded_at: Mapped[datetime] = mapped_column(UTCDateTime)
     start_time_ns: Mapped[int] = mapped_column(BigInteger)
     direction: Mapped[str] = mapped_column(String(20))
-    train_id: Mapped[str | None] = mapped_column(String(200))
+    train_id: Mapped[str | None] = mapped_column(String(TRAIN_ID_LENGTH))
     consist: Mapped[list[dict[str, Any]] | None] = mapped_column(JSON)
     sha256: Mapped[str] = mapped_column(String(64), unique=True)
     size_bytes: Mapped[int] = mapped_column(BigInteger)
@@ -129,7 +152,7 @@ class Vehicle(Base):
     __tablename__ = "vehicles"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    external_id: Mapped[str | None] = mapped_column(String(100), unique=True)
+    external_id: Mapped[str | None] = mapped_column(String(VEHICLE_ID_LENGTH), unique=True)
     vehicle_type: Mapped[str] = mapped_column(String(20), default="unknown")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     last_seen_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
@@ -225,7 +248,7 @@ class Assessment(Base):
     job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"))
     wheel_id: Mapped[int] = mapped_column(ForeignKey("wheels.id"), index=True)
     vehicle: Mapped[int] = mapped_column(Integer)
-    vehicle_id: Mapped[str | None] = mapped_column(String(100))
+    vehicle_id: Mapped[str | None] = mapped_column(String(VEHICLE_ID_LENGTH))
     axle: Mapped[int] = mapped_column(Integer)
     side: Mapped[str] = mapped_column(String(10))
     defect: Mapped[str] = mapped_column(String(20))
@@ -262,7 +285,7 @@ class IdempotencyKey(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     api_key_id: Mapped[int] = mapped_column(ForeignKey("api_keys.id"))
-    key: Mapped[str] = mapped_column(String(200))
+    key: Mapped[str] = mapped_column(String(IDEMPOTENCY_KEY_LENGTH))
     request_sha256: Mapped[str] = mapped_column(String(64))
     pass_id: Mapped[int] = mapped_column(ForeignKey("passes.id", ondelete="CASCADE"))
     status_code: Mapped[int] = mapped_column(Integer)
@@ -337,7 +360,7 @@ class Alarm(Base):
     worst_level: Mapped[str] = mapped_column(String(20))
     height_mm: Mapped[float | None] = mapped_column(Float)
     speed_limit_kmh: Mapped[float | None] = mapped_column(Float)
-    station_id: Mapped[str | None] = mapped_column(String(100), index=True)
+    station_id: Mapped[str | None] = mapped_column(String(STATION_ID_LENGTH), index=True)
     first_pass_id: Mapped[int | None] = mapped_column(ForeignKey("passes.id", ondelete="SET NULL"))
     last_pass_id: Mapped[int | None] = mapped_column(ForeignKey("passes.id", ondelete="SET NULL"))
     opened_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
@@ -373,10 +396,10 @@ class Webhook(Base):
     __tablename__ = "webhooks"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    url: Mapped[str] = mapped_column(String(2000))
-    secret: Mapped[str] = mapped_column(String(200))
+    url: Mapped[str] = mapped_column(String(URL_LENGTH))
+    secret: Mapped[str] = mapped_column(String(NAME_LENGTH))
     events: Mapped[list[str]] = mapped_column(JSON)
-    description: Mapped[str | None] = mapped_column(String(200))
+    description: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
     active: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())
     created_by: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id"))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)

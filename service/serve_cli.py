@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +82,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     _data_dir_option(worker)
     worker.add_argument("--once", action="store_true", help="process what is queued, then exit")
+    worker.add_argument(
+        "--healthcheck",
+        action="store_true",
+        help="exit 0 if the running worker's heartbeat file (SCALEWATCH_WORKER_HEARTBEAT_FILE) "
+        "was touched lately, else 1 (a container's health check)",
+    )
     worker.set_defaults(handler=_worker)
 
     keys = sub.add_parser("keys", help="manage API keys", description="Manage API keys.")
@@ -105,6 +112,11 @@ def _serve(args: argparse.Namespace) -> int:
     settings = settings_from(args, host=args.host, port=args.port, workers=args.workers)
     _logging(settings)
     prepare(settings)
+    from service.storage import clean_partials
+
+    removed = clean_partials(settings.tmp_dir)  # no upload is in flight before uvicorn starts
+    if removed:
+        logging.getLogger("scalewatch.api").info("removed %d partial uploads", removed)
     if args.demo:
         from service.demo import DemoUnavailable, seed
 
@@ -128,10 +140,45 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+HEARTBEAT_STALE_S = 60.0
+"""A worker whose heartbeat is older than this (or its job lease, if longer) is not healthy: its
+loop touches the file at least every ``worker_poll_s`` when idle, after every job, and every
+third of the lease while a job runs."""
+
+
+def _worker_healthcheck(settings: Settings) -> int:
+    path = settings.worker_heartbeat_file
+    if path is None:
+        print(
+            "scalewatch worker: --healthcheck needs SCALEWATCH_WORKER_HEARTBEAT_FILE",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        age = time.time() - path.stat().st_mtime
+    except OSError as exc:
+        print(
+            f"scalewatch worker: unhealthy: no heartbeat at {path} ({exc.strerror})",
+            file=sys.stderr,
+        )
+        return 1
+    limit = max(HEARTBEAT_STALE_S, settings.job_lease_s)
+    if age > limit:
+        print(
+            f"scalewatch worker: unhealthy: last heartbeat {age:.0f} s ago (> {limit:.0f} s)",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"scalewatch worker: healthy (heartbeat {age:.1f} s ago)")
+    return 0
+
+
 def _worker(args: argparse.Namespace) -> int:
     from service.worker import Worker
 
     settings = settings_from(args)
+    if args.healthcheck:
+        return _worker_healthcheck(settings)
     _logging(settings)
     prepare(settings)
     worker = Worker(settings)
@@ -154,11 +201,46 @@ def _worker(args: argparse.Namespace) -> int:
     return 0
 
 
+def _key_store(args: argparse.Namespace) -> Settings | None:
+    """The settings of a ``keys`` command, or None (said on stderr) where it would silently make
+    a new database: on the default settings (no ``--data-dir``, no ``SCALEWATCH_DATA_DIR`` or
+    ``SCALEWATCH_DATABASE_URL``) with no database in ``./data`` yet, the command most likely
+    runs in another directory than the service, whose keys it would never see."""
+    settings = settings_from(args)
+    named = args.data_dir is not None or any(
+        name in os.environ for name in ("SCALEWATCH_DATA_DIR", "SCALEWATCH_DATABASE_URL")
+    )
+    where = settings.resolved_database_url
+    if (
+        not named
+        and where.startswith("sqlite")
+        and not (settings.data_dir / "scalewatch.db").exists()
+    ):
+        print(
+            f"scalewatch keys: no Scalewatch database in {settings.data_dir.resolve()} (the "
+            "default data directory, ./data): run this where `scalewatch serve` runs, or name the "
+            "service's data directory (--data-dir DIR or SCALEWATCH_DATA_DIR) or database "
+            "(SCALEWATCH_DATABASE_URL)",
+            file=sys.stderr,
+        )
+        return None
+    return settings
+
+
+def _said_where(settings: Settings) -> str:
+    from sqlalchemy.engine import make_url
+
+    url = make_url(settings.resolved_database_url).render_as_string(hide_password=True)
+    return f"database {url} (data directory {settings.data_dir.resolve()})"
+
+
 def _keys_create(args: argparse.Namespace) -> int:
     from service.auth import create_key
     from service.db import make_engine, make_sessionmaker
 
-    settings = settings_from(args)
+    settings = _key_store(args)
+    if settings is None:
+        return 2
     prepare(settings)
     engine = make_engine(settings.resolved_database_url)
     try:
@@ -166,6 +248,7 @@ def _keys_create(args: argparse.Namespace) -> int:
             _, key = create_key(session, args.role, args.name)
     finally:
         engine.dispose()
+    print(f"scalewatch keys: a {args.role} key stored in {_said_where(settings)}", file=sys.stderr)
     print(key)
     return 0
 
@@ -176,8 +259,11 @@ def _keys_list(args: argparse.Namespace) -> int:
     from service.db import make_engine, make_sessionmaker
     from service.models import ApiKey
 
-    settings = settings_from(args)
+    settings = _key_store(args)
+    if settings is None:
+        return 2
     prepare(settings)
+    print(f"scalewatch keys: the keys of {_said_where(settings)}", file=sys.stderr)
     engine = make_engine(settings.resolved_database_url)
     try:
         with make_sessionmaker(engine)() as session:

@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
+from urllib.parse import urlsplit
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+if TYPE_CHECKING:
+    from service.webhook_targets import TargetPolicy
 
 
 class Settings(BaseSettings):
@@ -32,6 +37,12 @@ class Settings(BaseSettings):
     max_upload_bytes: int = Field(
         512 * 1024 * 1024, gt=0, description="largest request body POST /passes accepts [bytes]"
     )
+    max_batch_bytes: int = Field(
+        1024 * 1024 * 1024,
+        gt=0,
+        description="largest total size of the files of one archive POST /passes/batch "
+        "accepts, uncompressed [bytes] (error archive_too_large, 413)",
+    )
     max_pass_duration_s: float = Field(
         900.0, gt=0, description="longest recorded pass accepted [s] (error too_long)"
     )
@@ -42,6 +53,12 @@ class Settings(BaseSettings):
     )
     worker_poll_s: float = Field(
         0.25, gt=0, description="how often an idle worker looks for jobs (one indexed select)"
+    )
+    worker_heartbeat_file: Path | None = Field(
+        None,
+        description="a file `scalewatch worker` touches at every turn of its loop (idle or "
+        "after a job), for `scalewatch worker --healthcheck` (a container's health check); "
+        "empty: none",
     )
     job_lease_s: float = Field(
         60.0,
@@ -67,6 +84,15 @@ class Settings(BaseSettings):
     webhook_max_attempts: int = Field(
         8, ge=1, description="attempts of a webhook delivery before it is marked failed"
     )
+    webhook_allow_http: bool = Field(
+        False, description="let webhooks use plain http (else https only)"
+    )
+    webhook_allow: str = Field(
+        "",
+        description="the operator's own webhook receivers that are not on the public internet, "
+        "comma-separated: host names, addresses or CIDR networks (e.g. "
+        "10.2.0.0/16,hooks.corp.example); empty: public addresses only",
+    )
     cors_origins: str = Field(
         "",
         description="origins allowed to call the API from a browser, comma-separated "
@@ -78,6 +104,41 @@ class Settings(BaseSettings):
     metrics_public: bool = Field(
         False, description="serve /metrics without an API key (else a read key is needed)"
     )
+    public_url: str = Field(
+        "",
+        description="the service's address as its clients reach it (e.g. "
+        "https://scalewatch.example.org, or with a path behind a proxy); the `next` links of "
+        "pages start with it; empty: the links are relative (/api/v1/…). Never taken from the "
+        "request's Host header",
+    )
+
+    @field_validator("public_url")
+    @classmethod
+    def _public_url_is_a_base(cls, value: str) -> str:
+        value = value.strip().rstrip("/")
+        if not value:
+            return ""
+        parts = urlsplit(value)
+        if parts.scheme not in ("http", "https") or not parts.netloc:
+            raise ValueError(f"{value!r}: an http(s) URL such as https://scalewatch.example.org")
+        if parts.query or parts.fragment or "@" in parts.netloc:
+            raise ValueError(f"{value!r}: a base URL has no query, fragment or credentials")
+        return value
+
+    @field_validator("webhook_allow")
+    @classmethod
+    def _webhook_allow_parses(cls, value: str) -> str:
+        from service.webhook_targets import TargetPolicy
+
+        TargetPolicy.parse(value)
+        return value
+
+    @property
+    def webhook_policy(self) -> TargetPolicy:
+        """Where webhooks may be sent (:mod:`service.webhook_targets`)."""
+        from service.webhook_targets import TargetPolicy
+
+        return TargetPolicy.parse(self.webhook_allow, allow_http=self.webhook_allow_http)
 
     @property
     def resolved_database_url(self) -> str:

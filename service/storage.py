@@ -5,12 +5,14 @@ An upload is written to ``<data_dir>/tmp`` while its SHA-256 and size are comput
 memory. A valid file is fsynced and renamed to ``<data_dir>/raw/<aa>/<sha256>.<ext>`` (the same
 file system, so the rename is atomic) and the folder fsynced, before its row is committed: a
 stored pass always has its file. A crash in between leaves at most a file without a row, which the
-next upload of the same bytes replaces.
+next upload of the same bytes replaces; the temporary files (``*.part``) a crash leaves behind
+are removed when ``scalewatch serve`` starts (:func:`clean_partials`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import tempfile
 from collections.abc import AsyncIterator, Callable
@@ -18,9 +20,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from python_multipart.exceptions import FormParserError
 from python_multipart.multipart import MultipartParser, parse_options_header
 
 EXTENSIONS = {"mcap": "mcap", "json": "json"}
+PART_PREFIX, PART_SUFFIX = "upload-", ".part"
+"""Names of the temporary files uploads are streamed to, in ``<data_dir>/tmp``."""
+
+log = logging.getLogger("scalewatch.storage")
+
+
+def is_multipart(content_type: str) -> bool:
+    """Whether a Content-Type names a multipart form (media types are case-insensitive)."""
+    return content_type.strip().lower().startswith("multipart/form-data")
 
 
 class UploadTooLarge(Exception):
@@ -64,9 +76,25 @@ class _Sink:
         self.stream.write(data)
 
 
+def clean_partials(tmp_dir: Path) -> int:
+    """Remove the temporary upload files (``upload-*.part``) a crash left in ``tmp_dir``; how
+    many. Call it at start-up, before any upload is taken (no upload is then in flight)."""
+    removed = 0
+    if not tmp_dir.is_dir():
+        return 0
+    for path in tmp_dir.glob(f"{PART_PREFIX}*{PART_SUFFIX}"):
+        try:
+            if path.is_file() and not path.is_symlink():
+                path.unlink()
+                removed += 1
+        except OSError as exc:  # another process removed it, or no permission: leave it
+            log.warning("cannot remove the partial upload %s: %s", path.name, exc)
+    return removed
+
+
 def _temp_file(tmp_dir: Path) -> tuple[IO[bytes], Path]:
     tmp_dir.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix="upload-", suffix=".part", dir=tmp_dir)
+    handle, name = tempfile.mkstemp(prefix=PART_PREFIX, suffix=PART_SUFFIX, dir=tmp_dir)
     return os.fdopen(handle, "wb"), Path(name)
 
 
@@ -75,18 +103,20 @@ async def spool_body(
 ) -> Spooled:
     """Write a request body (raw, or the file part of a multipart form) to a temporary file.
 
+    ``content_type`` is the request's header as sent (a multipart boundary is case-sensitive).
+
     Raises
     ------
     UploadTooLarge
         Past ``max_bytes`` of body; the temporary file is removed.
     BadUpload
-        A multipart form without a file part.
+        A multipart form without a file part, or a body that does not parse as one.
     """
     stream, path = _temp_file(tmp_dir)
     try:
         with stream:
             sink = _Sink(stream, max_bytes)
-            if content_type.startswith("multipart/form-data"):
+            if is_multipart(content_type):
                 filename = await _spool_multipart(chunks, content_type, sink, max_bytes)
             else:
                 filename = None
@@ -134,6 +164,11 @@ class _PartHeaders:
         self.headers[self.field.lower()] = self.value
         self.field = self.value = b""
 
+    @property
+    def open_part(self) -> bool:
+        """Whether a part was begun and not ended (the body stopped inside it)."""
+        return False
+
     def disposition(self) -> dict[bytes, bytes]:
         """The part's Content-Disposition options (``name``, ``filename``)."""
         _, options = parse_options_header(self.headers.get(b"content-disposition", b""))
@@ -153,19 +188,28 @@ async def _feed_multipart(
     chunks: AsyncIterator[bytes], content_type: str, parts: _PartHeaders, max_bytes: int
 ) -> None:
     """Run the body through the multipart parser with ``parts``' callbacks, capped at
-    ``max_bytes`` (:class:`UploadTooLarge`)."""
+    ``max_bytes`` (:class:`UploadTooLarge`). The boundary is taken from ``content_type`` as
+    sent: its case is kept (``----WebKitFormBoundaryAbC123``). A body that does not parse is
+    :class:`BadUpload`."""
     _, options = parse_options_header(content_type)
     boundary = options.get(b"boundary")
     if not boundary:
         raise BadUpload("multipart/form-data without a boundary")
-    parser = MultipartParser(boundary, parts.callbacks())  # type: ignore[arg-type]
-    total = 0
-    async for chunk in chunks:
-        total += len(chunk)
-        if total > max_bytes:
-            raise UploadTooLarge(max_bytes)
-        parser.write(chunk)
-    parser.finalize()
+    if len(boundary) > 200:  # RFC 2046 allows 70; a few more are tolerated
+        raise BadUpload(f"the multipart boundary is {len(boundary)} characters long (RFC 2046: 70)")
+    try:
+        parser = MultipartParser(boundary, parts.callbacks())  # type: ignore[arg-type]
+        total = 0
+        async for chunk in chunks:
+            total += len(chunk)
+            if total > max_bytes:
+                raise UploadTooLarge(max_bytes)
+            parser.write(chunk)
+        parser.finalize()
+    except (FormParserError, ValueError) as exc:
+        raise BadUpload(f"the body is not a multipart form with that boundary: {exc}") from exc
+    if parts.open_part:
+        raise BadUpload("the multipart body ends inside a part (no closing boundary)")
 
 
 class _FilePart(_PartHeaders):
@@ -197,6 +241,10 @@ class _FilePart(_PartHeaders):
     def on_part_end(self) -> None:
         if self.taking:
             self.done, self.taking = True, False
+
+    @property
+    def open_part(self) -> bool:
+        return self.taking
 
 
 async def _spool_multipart(
@@ -267,10 +315,15 @@ class _Parts(_PartHeaders):
         stream.close()
         self.done.append(Spooled(path, sink.digest.hexdigest(), sink.size, name))
 
+    @property
+    def open_part(self) -> bool:
+        return self.current is not None
+
     def discard(self) -> None:
         if self.current is not None:
             self.current[0].close()
             self.current[1].unlink(missing_ok=True)
+            self.current = None
         for spooled in self.done:
             spooled.discard()
 
@@ -280,7 +333,8 @@ async def spool_parts(
 ) -> list[Spooled]:
     """Every file part of a multipart body, each in its own temporary file (``filename`` set).
 
-    ``max_bytes`` caps the whole body (:class:`UploadTooLarge`); nothing is kept then.
+    ``max_bytes`` caps the whole body (:class:`UploadTooLarge`); nothing is kept then. A form
+    without any file part is :class:`BadUpload`.
     """
     parts = _Parts(tmp_dir, max_bytes)
     try:
@@ -288,6 +342,8 @@ async def spool_parts(
     except BaseException:
         parts.discard()
         raise
+    if not parts.done:
+        raise BadUpload("the multipart form has no file part (a part with a filename)")
     return parts.done
 
 

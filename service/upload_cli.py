@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import http.client
 import json
 import os
 import sys
@@ -24,6 +23,8 @@ import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import httpx
 
 JOURNAL = ".scalewatch-upload.json"
 CONTENT_TYPES = {".mcap": "application/vnd.mcap", ".json": "application/json"}
@@ -76,22 +77,21 @@ def sha256_of(path: Path) -> str:
 
 
 class Client:
+    """The service's HTTP client (httpx, one connection kept alive across files); every
+    request is retried with back-off on connection errors and on 5xx / 429. Redirects are
+    not followed (a 3xx is an answer, as the service never sends one)."""
+
     def __init__(self, url: str, key: str, timeout_s: float) -> None:
         parsed = urllib.parse.urlsplit(url)
         if parsed.scheme not in ("http", "https") or not parsed.hostname:
             raise ValueError(f"--url: {url!r} is not an http(s) URL")
-        self.parsed = parsed
-        self.base = parsed.path.rstrip("/")
+        self.base = url.rstrip("/")
         self.key = key
         self.timeout_s = timeout_s
+        self.http = httpx.Client(timeout=httpx.Timeout(timeout_s), follow_redirects=False)
 
-    def _connection(self) -> http.client.HTTPConnection:
-        kind = (
-            http.client.HTTPSConnection
-            if self.parsed.scheme == "https"
-            else (http.client.HTTPConnection)
-        )
-        return kind(self.parsed.hostname or "", self.parsed.port, timeout=self.timeout_s)
+    def close(self) -> None:
+        self.http.close()
 
     def request(
         self,
@@ -104,24 +104,24 @@ class Client:
         all_headers = {"Authorization": f"Bearer {self.key}", **(headers or {})}
         problem = ""
         for attempt in range(RETRIES):
-            conn = self._connection()
             try:
-                conn.request(method, self.base + path, body=body, headers=all_headers)
-                answer = conn.getresponse()
-                data = answer.read()
-                if answer.status < 500 and answer.status != 429:
+                answer = self.http.request(
+                    method, self.base + path, content=body, headers=all_headers
+                )
+                if answer.status_code < 500 and answer.status_code != 429:
                     try:
-                        document = json.loads(data) if data else {}
+                        document = answer.json() if answer.content else {}
                     except ValueError:
                         document = {}
-                    return answer.status, document
-                problem = f"HTTP {answer.status}"
-                wait = float(answer.getheader("Retry-After") or 2**attempt)
-            except OSError as exc:
+                    return answer.status_code, document
+                problem = f"HTTP {answer.status_code}"
+                try:
+                    wait = float(answer.headers.get("Retry-After") or 2**attempt)
+                except ValueError:
+                    wait = 2.0**attempt
+            except httpx.TransportError as exc:
                 problem = f"{type(exc).__name__}: {exc}"
                 wait = 2.0**attempt
-            finally:
-                conn.close()
             if attempt < RETRIES - 1:
                 time.sleep(min(wait, 30.0))
         raise UploadError(f"{method} {path}: {problem} after {RETRIES} tries")
@@ -187,7 +187,7 @@ def upload_directory(
                     tally.uploaded += code == 202
                     tally.skipped += code == 200
                 elif code in (401, 403):
-                    raise UploadError(f"the key is refused: {found.get('detail')}")
+                    raise UploadError(f"the key is refused: {_said(found.get('detail'))}")
                 else:
                     detail = found.get("detail") if isinstance(found, dict) else None
                     tally.rejected.append({"file": name, "status": code, "detail": detail})
@@ -233,6 +233,8 @@ def _run(args: argparse.Namespace) -> int:
     except UploadError as exc:
         print(f"scalewatch upload: {exc} (run it again to resume)", file=sys.stderr)
         return 1
+    finally:
+        client.close()
     summary = {
         "uploaded": tally.uploaded,
         "skipped": tally.skipped,
@@ -247,5 +249,16 @@ def _run(args: argparse.Namespace) -> int:
             f"rejected {len(tally.rejected)}"
         )
         for item in tally.rejected:
-            print(f"  {item['file']}: HTTP {item['status']} {item['detail']}", file=sys.stderr)
+            print(
+                f"  {item['file']}: HTTP {item['status']} {_said(item['detail'])}", file=sys.stderr
+            )
     return 1 if tally.rejected else 0
+
+
+def _said(detail: object) -> str:
+    """The service's error detail (``{"code", "message"}``, the Error schema) as one line:
+    ``code: message``; anything else as it came."""
+    if isinstance(detail, dict) and "code" in detail:
+        message = detail.get("message")
+        return f"{detail['code']}: {message}" if message else str(detail["code"])
+    return "" if detail is None else str(detail)

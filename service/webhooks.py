@@ -8,6 +8,11 @@ assessment. A delivery that is not answered with a 2xx is retried after
 ``webhook_retry_base_s``, then twice, four times… as long, up to ``webhook_max_attempts``, then
 marked ``failed``; every attempt is kept in its log.
 
+Targets: only where the operator's policy allows (:mod:`service.webhook_targets`: https, public
+addresses, the allow-list), checked at registration and again at every attempt, the connection
+made to the address that was checked; redirects are never followed (a 3xx is a failed attempt).
+A delivery whose target is refused at delivery time is not sent and is ``failed`` at once.
+
 Signature (as Stripe does it): the header ``Scalewatch-Signature: t=<unix time>,v1=<hex>``,
 where ``<hex>`` is HMAC-SHA256, keyed with the webhook's secret, of ``"<unix time>." + body``.
 A receiver checks the HMAC and refuses a time too far from its own clock (a replay).
@@ -21,17 +26,23 @@ import json
 import logging
 import secrets
 import time
-import urllib.error
-import urllib.request
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
 
+import httpx
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.db import utcnow
 from service.models import Alarm, Vehicle, Webhook, WebhookDelivery, Wheel
+from service.webhook_targets import (
+    PinnedTransport,
+    Resolver,
+    TargetPolicy,
+    TargetRefused,
+    system_resolver,
+)
 
 log = logging.getLogger("scalewatch.webhooks")
 
@@ -131,29 +142,40 @@ class _Due:
     attempt: int
 
 
-def _send(due: _Due, timeout_s: float) -> tuple[int | None, str | None]:
+def _send(
+    due: _Due, timeout_s: float, policy: TargetPolicy, resolver: Resolver
+) -> tuple[int | None, str | None, bool]:
+    """POST one delivery: ``(HTTP status or None, the problem or None, whether the target is
+    refused)``. The target is checked again here (:class:`PinnedTransport`: the DNS may have
+    changed since registration, or the operator's allow-list); a refused one is not sent."""
     body = due.payload.encode()
-    request = urllib.request.Request(
-        due.url,
-        data=body,
-        method="POST",
-        headers={
-            "Content-Type": "application/json",
-            "User-Agent": "scalewatch-webhooks/1",
-            "Scalewatch-Event": due.event,
-            "Scalewatch-Delivery": str(due.id),
-            SIGNATURE_HEADER: signature_header(due.secret, body),
-        },
-    )
+    headers = {
+        "Content-Type": "application/json",
+        "User-Agent": "scalewatch-webhooks/1",
+        "Scalewatch-Event": due.event,
+        "Scalewatch-Delivery": str(due.id),
+        SIGNATURE_HEADER: signature_header(due.secret, body),
+    }
     try:
-        with urllib.request.urlopen(request, timeout=timeout_s) as answer:
-            answer.read(65_536)
-            return int(answer.status), None
-    except urllib.error.HTTPError as exc:
-        return int(exc.code), f"HTTP {exc.code}"
-    except (urllib.error.URLError, OSError, ValueError) as exc:
-        reason = getattr(exc, "reason", exc)
-        return None, f"{type(exc).__name__}: {reason}"
+        with (
+            httpx.Client(
+                transport=PinnedTransport(policy, resolver),
+                timeout=httpx.Timeout(timeout_s),
+                follow_redirects=False,
+                trust_env=False,
+            ) as client,
+            client.stream("POST", due.url, content=body, headers=headers) as answer,
+        ):
+            code = answer.status_code
+    except TargetRefused as exc:
+        return None, f"{exc.code}: {exc.message}", exc.permanent
+    except (httpx.HTTPError, httpx.InvalidURL, OSError, ValueError) as exc:
+        return None, f"{type(exc).__name__}: {exc}", False
+    if 200 <= code < 300:
+        return code, None, False
+    if 300 <= code < 400:
+        return code, f"HTTP {code} (redirects are not followed)", False
+    return code, f"HTTP {code}", False
 
 
 def deliver_due(
@@ -163,19 +185,30 @@ def deliver_due(
     retry_base_s: float,
     max_attempts: int,
     batch: int = 20,
+    policy: TargetPolicy | None = None,
+    resolver: Resolver = system_resolver,
 ) -> int:
     """Send the deliveries that are due; the number attempted.
+
+    Every target is checked against ``policy`` (default: https to public addresses only) at
+    each attempt: a delivery whose target is now refused is not sent and is ``failed`` at once,
+    its reason in ``last_error`` (a host that does not resolve is retried).
 
     Each is first leased (its next attempt moved past the send's timeout) in a short
     transaction, so that two workers never send the same delivery at once; then sent without
     any transaction open; then its outcome stored.
     """
+    policy = policy or TargetPolicy()
     now = utcnow()
     with sessions() as session:
         rows = session.execute(
             select(WebhookDelivery, Webhook)
             .join(Webhook, Webhook.id == WebhookDelivery.webhook_id)
-            .where(WebhookDelivery.status == "pending", WebhookDelivery.next_attempt_at <= now)
+            .where(
+                WebhookDelivery.status == "pending",
+                WebhookDelivery.next_attempt_at <= now,
+                Webhook.active.is_(True),  # a deleted webhook gets nothing more
+            )
             .order_by(WebhookDelivery.next_attempt_at, WebhookDelivery.id)
             .limit(batch)
             .with_for_update(skip_locked=True, of=WebhookDelivery)
@@ -197,7 +230,7 @@ def deliver_due(
         session.commit()
     for item in due:
         started = time.monotonic()
-        code, problem = _send(item, timeout_s)
+        code, problem, refused = _send(item, timeout_s, policy, resolver)
         elapsed_ms = round(1000 * (time.monotonic() - started), 1)
         ok = code is not None and 200 <= code < 300
         with sessions() as session:
@@ -220,7 +253,7 @@ def deliver_due(
             if ok:
                 stored.status = "delivered"
                 stored.delivered_at = at
-            elif item.attempt >= max_attempts:
+            elif refused or item.attempt >= max_attempts:
                 stored.status = "failed"
             else:
                 backoff = min(retry_base_s * 2 ** (item.attempt - 1), MAX_BACKOFF_S)

@@ -16,8 +16,9 @@ import time
 from pathlib import Path
 
 from detector.errors import RecordingError
+from detector.pass_json import read_pass_json
 from detector.passes import Pass as RecordedPass
-from detector.recording import pass_from_json, read_pass
+from detector.recording import read_pass
 from service import jobs, webhooks
 from service.assessor import AssessmentFailed, assess, warm_up
 from service.db import make_engine, make_sessionmaker
@@ -31,7 +32,7 @@ def load_recording(data_dir: Path, pass_row: Pass, max_duration_s: float) -> Rec
     """Read a stored pass back from its raw file (RecordingError, or OSError if it is gone)."""
     path = data_dir / pass_row.raw_path
     if pass_row.raw_format == "json":
-        return pass_from_json(path.read_bytes(), max_duration_s=max_duration_s)
+        return read_pass_json(path, max_duration_s=max_duration_s)
     return read_pass(path, max_duration_s=max_duration_s)
 
 
@@ -74,6 +75,7 @@ class Worker:
             timeout_s=s.webhook_timeout_s,
             retry_base_s=s.webhook_retry_base_s,
             max_attempts=s.webhook_max_attempts,
+            policy=s.webhook_policy,
         )
 
     def deliver(self, stop: threading.Event) -> None:
@@ -111,9 +113,21 @@ class Worker:
             except Exception:
                 log.exception("worker: cannot take a job (database unreachable?)")
                 busy = False
+            else:
+                self._beat()
             if not busy:
                 self.wake.wait(self.settings.worker_poll_s)
                 self.wake.clear()
+
+    def _beat(self) -> None:
+        """Touch the heartbeat file (``worker_heartbeat_file``): the loop turned and the
+        database answered."""
+        path = self.settings.worker_heartbeat_file
+        if path is not None:
+            try:
+                path.touch()
+            except OSError:
+                log.warning("worker: cannot touch the heartbeat file %s", path, exc_info=True)
 
     def _process(self, claim: jobs.Claim) -> None:
         lease_s = self.settings.job_lease_s
@@ -126,6 +140,7 @@ class Worker:
                     if not jobs.heartbeat(self.sessions, claim, lease_s):
                         lost.set()
                         return
+                    self._beat()  # a long job keeps the worker healthy while its lease holds
                 except Exception:
                     log.warning("job %d: heartbeat failed", claim.job_id, exc_info=True)
 

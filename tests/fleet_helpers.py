@@ -166,6 +166,9 @@ def start_fleet(kind: str, root: Path, database_url: str, **settings: object) ->
             "worker_poll_s": 0.1,
             "webhook_retry_base_s": 0.3,
             "webhook_timeout_s": 2,
+            # the tests' receivers listen on the loopback: the operator's allow-list admits it
+            "webhook_allow_http": True,
+            "webhook_allow": "127.0.0.1",
             "max_upload_bytes": 8_000_000,  # a virtual-station pass as JSON (/assess)
             "max_pass_duration_s": 10,
             "cors_origins": "https://dash.example.org",

@@ -251,7 +251,7 @@ BAD_FILES: dict[str, tuple[str, Any, str]] = {
     "truncated": ("truncated", lambda: VendorFile().build()[:3000], MCAP),
     "corrupt": ("corrupt", lambda: VendorFile().build() + b"\x00", MCAP),
     "unknown_profile": ("unknown_profile", lambda: VendorFile(profile="ros2").build(), MCAP),
-    "unknown_version": ("unknown_version", lambda: VendorFile(version="2").build(), MCAP),
+    "unknown_version": ("unknown_version", lambda: VendorFile(version="3").build(), MCAP),
     "unsupported_encoding": (
         "unsupported_encoding",
         lambda: VendorFile(message_encodings={"/pad_load/2/left": "cdr"}).build(),

@@ -343,6 +343,9 @@ def test_upload_is_stopped_and_resumed(fleet: Fleet, tmp_path: Path) -> None:
     third = subprocess.run(command, env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert "uploaded 0, skipped 30" in third.stdout
     assert "upload" in third.stderr and "%" in third.stderr  # the progress bar
+    # the refusal said as one line, code and message, not as a Python dict
+    assert "broken.mcap: HTTP 422 not_mcap: this is not an MCAP recording" in third.stderr
+    assert "{'code'" not in third.stderr
     missing = subprocess.run(
         [sys.executable, "-m", "service.cli", "upload", str(directory), "--url", "x"],
         env={k: v for k, v in env.items() if k != "SCALEWATCH_API_KEY"},

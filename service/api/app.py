@@ -12,9 +12,12 @@ from contextlib import asynccontextmanager
 from fastapi import APIRouter, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
+from service.api import errors
 from service.api.deps import RateLimiter
+from service.api.redact import install_access_log_redaction
 from service.api.routes import (
     alarms,
+    api_docs,
     batch,
     dashboard,
     detector_info,
@@ -72,6 +75,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="1",
         description=DESCRIPTION,
         lifespan=lifespan,
+        docs_url=None,  # served with the package's own assets (routes/api_docs.py)
+        redoc_url=None,
     )
     app.state.key_cache = {}
     app.state.report_cache = ReportCache()
@@ -103,5 +108,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.include_router(metrics.router)
     app.include_router(dashboard.page)
+    app.include_router(api_docs.router)
     dashboard.mount_static(app)
+    api_docs.mount_assets(app)
+    errors.install(app)
+    install_access_log_redaction()
     return app

@@ -1,7 +1,8 @@
 """CSV as well as JSON: ``Accept: text/csv`` on ``/alarms``, ``/vehicles/{id}``, ``/passes/{id}``.
 
 One row per alarm or per wheel; nested values (intervals, probability maps) are written as JSON
-in their cell, times in RFC 3339 (UTC, ``Z``), an absent value as an empty cell.
+in their cell, times in RFC 3339 (UTC, ``Z``), an absent value as an empty cell. A text that a
+spreadsheet would read as a formula is written with a leading ``'`` (:mod:`service.csv_cells`).
 """
 
 from __future__ import annotations
@@ -9,12 +10,15 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from datetime import datetime
 from typing import Any
 
 from fastapi import Request
 from fastapi.responses import Response
+
+from service.csv_cells import safe_cell
 
 CSV_TYPE = "text/csv"
 
@@ -29,6 +33,9 @@ def wants_csv(request: Request) -> bool:
 
 
 def cell(value: Any) -> str:
+    """One CSV cell, neutralised against formula injection (:func:`service.csv_cells.safe_cell`:
+    a text beginning with ``=``, ``+``, ``-``, ``@``, tab or CR gets a leading ``'``; a plain
+    number such as ``-1.5`` stays a number)."""
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -36,8 +43,8 @@ def cell(value: Any) -> str:
     if isinstance(value, datetime):
         return value.isoformat().replace("+00:00", "Z")
     if isinstance(value, list | dict | tuple):
-        return json.dumps(value, separators=(",", ":"))
-    return str(value)
+        return safe_cell(json.dumps(value, separators=(",", ":")))
+    return safe_cell(str(value))
 
 
 def csv_response(
@@ -49,10 +56,11 @@ def csv_response(
     writer.writerow(columns)
     for row in rows:
         writer.writerow([cell(row.get(c)) for c in columns])
+    safe_name = re.sub(r"[^A-Za-z0-9._-]", "_", filename)  # ids from clients: no quotes, no CR
     return Response(
         out.getvalue(),
         media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+        headers={"Content-Disposition": f'attachment; filename="{safe_name}"'},
     )
 
 

@@ -1,7 +1,8 @@
 """Dependencies of the routes: settings, database sessions, and API-key authentication.
 
 ``Authorization: Bearer KEY``: no key (or an unknown or revoked one) is 401, a key whose role
-does not allow the route is 403. The key is looked up by its hash; it is never logged.
+does not allow the route is 403. The key is looked up by its hash; it is never logged. A key in
+the URL (``?api_key=`` and the like) is refused, 400 ``key_in_url`` (:mod:`service.api.redact`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session, sessionmaker
 
+from service.api.redact import key_parameter
+from service.api.schemas import ErrorBody
 from service.auth import find_key, hash_key, role_allows
 from service.ingest import Principal
 from service.settings import Settings
@@ -123,6 +126,15 @@ def require(*roles: str) -> Callable[..., Awaitable[Principal]]:
     ) -> Principal:
         # async: a key looked up in the last KEY_CACHE_S is checked on the event loop, without a
         # trip to the thread pool; only a lookup in the database goes there
+        in_url = key_parameter(request.url.query)
+        if in_url is not None:
+            raise error(
+                status.HTTP_400_BAD_REQUEST,
+                "key_in_url",
+                f"an API key is never accepted in the URL (?{in_url}=): URLs end up in logs "
+                "and histories; send it as 'Authorization: Bearer KEY' (and revoke a key that "
+                "was sent in a URL)",
+            )
         challenge = {"WWW-Authenticate": "Bearer"}
         if credentials is None or credentials.scheme.lower() != "bearer":
             raise error(
@@ -176,7 +188,17 @@ FleetReadDep = Annotated[Principal, Depends(require("read", "maintenance"))]
 """The maintenance routes' GETs: a ``read`` key or a ``maintenance`` key."""
 
 ERRORS: dict[int | str, dict[str, Any]] = {
-    401: {"description": "no API key, or an unknown or revoked one"},
-    403: {"description": "the key's role does not allow this route"},
+    400: {
+        "model": ErrorBody,
+        "description": "a body that cannot be parsed (bad_request), or an API key in the URL "
+        "(key_in_url)",
+    },
+    401: {"model": ErrorBody, "description": "no API key, or an unknown or revoked one"},
+    403: {"model": ErrorBody, "description": "the key's role does not allow this route"},
+    422: {
+        "model": ErrorBody,
+        "description": "a parameter or the body is out of bounds (invalid_request: the message "
+        "names the field and the reason), or the route's own check refused it",
+    },
 }
 """OpenAPI responses every authenticated route shares."""

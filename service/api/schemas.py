@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import AnyHttpUrl, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, AnyHttpUrl, BaseModel, ConfigDict, Field, UrlConstraints
+
+from service.api.fields import Name, Note, StationId, Time
+from service.models import INTEGER_MAX, JSON_INTEGER_MAX, URL_LENGTH
 
 Level = Literal["ok", "watch", "exceeds", "unknown"]
 PassStatus = Literal["queued", "processing", "processed", "failed"]
@@ -13,6 +16,16 @@ JobStatus = Literal["queued", "running", "succeeded", "failed"]
 Role = Literal["read", "ingest", "maintenance", "admin"]
 
 T = "2025-03-01T12:00:00.250000Z"
+
+
+def _url_fits(url: AnyHttpUrl) -> AnyHttpUrl:
+    if len(str(url)) > URL_LENGTH:
+        raise ValueError(f"is longer than {URL_LENGTH} characters once normalised")
+    return url
+
+
+WebhookUrl = Annotated[AnyHttpUrl, UrlConstraints(max_length=URL_LENGTH), AfterValidator(_url_fits)]
+"""A receiver's URL, no longer than the column that keeps it."""
 
 
 def _examples(*examples: dict[str, Any]) -> ConfigDict:
@@ -267,9 +280,9 @@ class PassFound(BaseModel):
 
 class ReassessQuery(BaseModel):
     model_config = _examples({"station": "LT-VLN-017", "since": "2025-03-01T00:00:00Z"})
-    station: str | None = None
-    since: datetime | None = Field(None, description="recorded at or after")
-    until: datetime | None = Field(None, description="recorded before")
+    station: StationId | None = None
+    since: Time | None = Field(None, description="recorded at or after")
+    until: Time | None = Field(None, description="recorded before")
 
 
 class Reassessed(BaseModel):
@@ -281,12 +294,15 @@ class Reassessed(BaseModel):
 class KeyCreate(BaseModel):
     model_config = _examples({"role": "ingest", "name": "station LT-VLN-017"})
     role: Role
-    name: str | None = Field(None, max_length=200)
+    name: Name | None = None
     rate_limit_per_minute: int | None = Field(
-        None, ge=1, description="requests a minute (empty: the service's limit)"
+        None, ge=1, le=INTEGER_MAX, description="requests a minute (empty: the service's limit)"
     )
     max_upload_bytes: int | None = Field(
-        None, ge=1, description="largest body (empty: the service's cap; never above it)"
+        None,
+        ge=1,
+        le=JSON_INTEGER_MAX,
+        description="largest body (empty: the service's cap; never above it)",
     )
 
 
@@ -500,11 +516,11 @@ class EventIn(BaseModel):
     side: Side | None = Field(
         None, description="the wheel (required for measured); empty: both wheels of the axle"
     )
-    at: datetime | None = Field(None, description="when the work was done; empty: now")
+    at: Time | None = Field(None, description="when the work was done; empty: now")
     measured_height_mm: float | None = Field(
         None, ge=0, le=50, description="the measured scale height (kind measured only)"
     )
-    note: str | None = Field(None, max_length=2000)
+    note: Note | None = None
 
 
 class EventOut(BaseModel):
@@ -605,13 +621,13 @@ class AlarmPage(BaseModel):
 
 class AlarmAck(BaseModel):
     model_config = _examples({"note": "booked for the wheel lathe"})
-    note: str | None = Field(None, max_length=2000)
+    note: Note | None = None
 
 
 class AlarmClose(BaseModel):
     model_config = _examples({"reason": "false_alarm", "note": "checked by hand: clean tread"})
     reason: CloseReason
-    note: str | None = Field(None, max_length=2000)
+    note: Note | None = None
 
 
 class AccuracyStats(BaseModel):
@@ -664,12 +680,10 @@ class WebhookCreate(BaseModel):
     model_config = _examples(
         {"url": "https://maintenance.example.org/hooks/scalewatch", "description": "depot"}
     )
-    url: AnyHttpUrl
-    secret: str | None = Field(
-        None, min_length=16, max_length=200, description="empty: one is generated"
-    )
+    url: WebhookUrl
+    secret: Name | None = Field(None, min_length=16, description="empty: one is generated")
     events: list[WebhookEvent] | None = Field(None, description="empty: every event")
-    description: str | None = Field(None, max_length=200)
+    description: Name | None = None
 
 
 class WebhookOut(BaseModel):

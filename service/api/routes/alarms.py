@@ -13,7 +13,15 @@ from sqlalchemy.orm import Session
 
 from service import alarms, fleet
 from service.api.csvout import CSV_CONTENT, csv_response, wants_csv
-from service.api.deps import ERRORS, FleetReadDep, MaintenanceDep, SessionDep, error
+from service.api.deps import (
+    ERRORS,
+    FleetReadDep,
+    MaintenanceDep,
+    SessionDep,
+    SettingsDep,
+    error,
+)
+from service.api.fields import AlarmId, Offset, StationId, Time, VehicleId, next_link
 from service.api.schemas import (
     Accuracy,
     AlarmAck,
@@ -79,16 +87,17 @@ def list_alarms(
     request: Request,
     _: FleetReadDep,
     session: SessionDep,
-    since: Annotated[datetime | None, Query(description="last seen at or after (RFC 3339)")] = None,
+    settings: SettingsDep,
+    since: Annotated[Time | None, Query(description="last seen at or after (RFC 3339)")] = None,
     level: Annotated[list[Level] | None, Query(description="current level (repeatable)")] = None,
-    station: Annotated[str | None, Query(description="station of the latest pass")] = None,
+    station: Annotated[StationId | None, Query(description="station of the latest pass")] = None,
     state: Annotated[
         list[AlarmState] | None,
         Query(description="repeatable; default: open and acknowledged"),
     ] = None,
-    vehicle: Annotated[str | None, Query(description="vehicle id")] = None,
+    vehicle: Annotated[VehicleId | None, Query(description="vehicle id")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
 ) -> Any:
     """Alarms, the most recently seen first. ``Accept: text/csv``: one row per alarm (every
     matching alarm, without pages)."""
@@ -125,7 +134,7 @@ def list_alarms(
     total = int(total or 0)
     next_url = None
     if offset + len(items) < total:
-        next_url = str(request.url.include_query_params(offset=offset + limit, limit=limit))
+        next_url = next_link(request, settings.public_url, offset=offset + limit, limit=limit)
     page = {"items": items, "total": total, "limit": limit, "offset": offset, "next": next_url}
     return JSONResponse(jsonable_encoder(page))
 
@@ -163,12 +172,12 @@ def _detail(session: Session, alarm: Alarm, wheel: Wheel, vehicle: Vehicle) -> d
 
 
 @router.get(
-    "/alarms/{alarm_id}",
+    "/alarms/{alarm_id:id}",
     summary="An alarm and its events",
     response_model=AlarmDetail,
     responses={**ERRORS, **NOT_FOUND},
 )
-def get_alarm(_: FleetReadDep, session: SessionDep, alarm_id: int) -> dict[str, Any]:
+def get_alarm(_: FleetReadDep, session: SessionDep, alarm_id: AlarmId) -> dict[str, Any]:
     """The alarm and every step of its life (opened, escalated, acknowledged, closed,
     reopened)."""
     return _detail(session, *_alarm(session, alarm_id))
@@ -187,13 +196,16 @@ def _audit(session: Session, principal: Any, action: str, alarm: Alarm) -> None:
 
 
 @router.post(
-    "/alarms/{alarm_id}/acknowledge",
+    "/alarms/{alarm_id:id}/acknowledge",
     summary="Acknowledge an alarm",
     response_model=AlarmDetail,
     responses={**ERRORS, **NOT_FOUND, **CONFLICT},
 )
 def acknowledge_alarm(
-    principal: MaintenanceDep, session: SessionDep, alarm_id: int, body: AlarmAck | None = None
+    principal: MaintenanceDep,
+    session: SessionDep,
+    alarm_id: AlarmId,
+    body: AlarmAck | None = None,
 ) -> dict[str, Any]:
     """``open`` → ``acknowledged``, by this key, now (409 ``bad_state`` otherwise)."""
     alarm, wheel, vehicle = _alarm(session, alarm_id, lock=True)
@@ -207,13 +219,13 @@ def acknowledge_alarm(
 
 
 @router.post(
-    "/alarms/{alarm_id}/close",
+    "/alarms/{alarm_id:id}/close",
     summary="Close an alarm",
     response_model=AlarmDetail,
     responses={**ERRORS, **NOT_FOUND, **CONFLICT},
 )
 def close_alarm(
-    principal: MaintenanceDep, session: SessionDep, alarm_id: int, body: AlarmClose
+    principal: MaintenanceDep, session: SessionDep, alarm_id: AlarmId, body: AlarmClose
 ) -> dict[str, Any]:
     """``open`` or ``acknowledged`` → ``closed`` with a reason (409 ``bad_state`` if closed).
     A pass recorded later that still exceeds reopens it."""
@@ -231,9 +243,9 @@ def close_alarm(
 def get_accuracy(
     _: FleetReadDep,
     session: SessionDep,
-    station: Annotated[str | None, Query(description="station id")] = None,
-    since: Annotated[datetime | None, Query(description="measured at or after")] = None,
-    until: Annotated[datetime | None, Query(description="measured before")] = None,
+    station: Annotated[StationId | None, Query(description="station id")] = None,
+    since: Annotated[Time | None, Query(description="measured at or after")] = None,
+    until: Annotated[Time | None, Query(description="measured before")] = None,
     window_days: Annotated[
         float, Query(gt=0, le=365, description="how old an estimate may be at the measurement")
     ] = 30.0,

@@ -5,6 +5,15 @@ archive. Each file goes through the same ingestion as a single upload and gets i
 one bad file never loses the good ones. Archive entries with an absolute path or ``..``, and
 entries that are not regular files (links, devices), are refused (``unsafe_path``,
 ``not_a_file``) and never extracted; directories are skipped.
+
+An archive is bounded before anything is stored: an entry whose declared size is over the body
+cap is refused (``too_large``) without being extracted, and the files of the archive together
+may hold at most ``max_batch_bytes`` uncompressed. A zip's central directory gives every size
+up front, so a zip that declares more is refused at once; a tar.gz by its gzip trailer, and any
+tar header by header;
+and the bytes actually extracted are counted too (declared sizes can lie). Past the total the
+whole request is ``archive_too_large`` (413) and nothing of it is kept: every entry is
+extracted to a temporary file first, and ingested only once the archive is known to fit.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 
 from detector.errors import RecordingError
+from detector.records import VehicleType
 from service import storage
 from service.api.deps import ERRORS, IngestDep, SessionsDep, SettingsDep, error
 from service.api.schemas import AssessOut, BatchResult, ErrorBody
@@ -93,7 +103,41 @@ def _ingest_one(
     }
 
 
-def _tar_members(path: Path, tmp_dir: Path, cap: int) -> Iterator[tuple[str, Any]]:
+class ArchiveTooLarge(Exception):
+    """The files of an archive hold more, uncompressed, than ``max_batch_bytes``."""
+
+
+def _entry_too_large(name: str, size: int, cap: int) -> tuple[str, str, int]:
+    return ("too_large", f"{name!r}: {size} bytes, more than the limit of {cap} bytes", 413)
+
+
+def _declared_total(kind: str, declared: int, total_cap: int) -> None:
+    if declared > total_cap:
+        raise ArchiveTooLarge(
+            f"the files of the {kind} archive hold more than {total_cap} bytes uncompressed "
+            f"({declared} bytes declared so far), the limit of a batch"
+        )
+
+
+def _gzip_size(path: Path) -> int | None:
+    """What a gzip file's trailer says it holds uncompressed (ISIZE: the last member's size
+    modulo 4 GiB, so never more than the truth), or None if it is not gzip."""
+    with path.open("rb") as stream:
+        if stream.read(2) != b"\x1f\x8b" or stream.seek(0, 2) < 20:
+            return None
+        stream.seek(-4, 2)
+        return int.from_bytes(stream.read(4), "little")
+
+
+TAR_OVERHEAD = 1024 * (MAX_ENTRIES + 1) + 20 * 1024
+"""Most bytes a tar of MAX_ENTRIES files holds besides the files (headers, padding, end)."""
+
+
+def _tar_members(path: Path, cap: int, total_cap: int) -> Iterator[tuple[str, Any]]:
+    isize = _gzip_size(path)
+    if isize is not None:  # a gzip bomb made honestly is refused without being inflated
+        _declared_total("tar", isize - TAR_OVERHEAD, total_cap)
+    declared = 0
     with tarfile.open(path, mode="r:*") as archive:
         for count, member in enumerate(archive):
             if count >= MAX_ENTRIES:
@@ -101,6 +145,9 @@ def _tar_members(path: Path, tmp_dir: Path, cap: int) -> Iterator[tuple[str, Any
                 return
             if member.isdir():
                 continue
+            if member.isfile():
+                declared += member.size
+                _declared_total("tar", declared, total_cap)
             try:
                 storage.safe_entry_name(member.name)
             except storage.UnsafeEntry as exc:
@@ -109,6 +156,9 @@ def _tar_members(path: Path, tmp_dir: Path, cap: int) -> Iterator[tuple[str, Any
             if not member.isfile():
                 yield member.name, ("not_a_file", f"{member.name!r}: not a regular file")
                 continue
+            if member.size > cap:
+                yield member.name, _entry_too_large(member.name, member.size, cap)
+                continue
             source = archive.extractfile(member)
             if source is None:
                 yield member.name, ("not_a_file", f"{member.name!r}: not a regular file")
@@ -116,9 +166,13 @@ def _tar_members(path: Path, tmp_dir: Path, cap: int) -> Iterator[tuple[str, Any
             yield member.name, source
 
 
-def _zip_members(path: Path, tmp_dir: Path, cap: int) -> Iterator[tuple[str, Any]]:
+def _zip_members(path: Path, cap: int, total_cap: int) -> Iterator[tuple[str, Any]]:
     with zipfile.ZipFile(path) as archive:
-        for count, info in enumerate(archive.infolist()):
+        infos = archive.infolist()
+        _declared_total(
+            "zip", sum(i.file_size for i in infos[: MAX_ENTRIES + 1] if not i.is_dir()), total_cap
+        )
+        for count, info in enumerate(infos):
             if count >= MAX_ENTRIES:
                 yield info.filename, ("too_many_files", f"more than {MAX_ENTRIES} entries")
                 return
@@ -132,8 +186,60 @@ def _zip_members(path: Path, tmp_dir: Path, cap: int) -> Iterator[tuple[str, Any
             if (info.external_attr >> 16) & 0o170000 == 0o120000:
                 yield info.filename, ("not_a_file", f"{info.filename!r}: a symbolic link")
                 continue
+            if info.file_size > cap:
+                yield info.filename, _entry_too_large(info.filename, info.file_size, cap)
+                continue
             with archive.open(info) as source:
                 yield info.filename, source
+
+
+def _extract(
+    members: Iterator[tuple[str, Any]], tmp_dir: Path, cap: int, total_cap: int, kind: str
+) -> list[tuple[str, storage.Spooled | tuple[Any, ...]]]:
+    """Every entry to its own temporary file (or why not), at most ``total_cap`` bytes in all
+    (:class:`ArchiveTooLarge`: nothing is kept then)."""
+    entries: list[tuple[str, storage.Spooled | tuple[Any, ...]]] = []
+    used = 0
+    try:
+        for name, source in members:
+            if isinstance(source, tuple):
+                entries.append((name, source))
+                continue
+            room = total_cap - used
+            try:
+                spooled = storage.spool_stream(source, tmp_dir, min(cap, room), name)
+            except storage.UploadTooLarge as exc:
+                if room < cap:
+                    raise ArchiveTooLarge(
+                        f"the files of the {kind} archive hold more than {total_cap} bytes "
+                        "uncompressed, the limit of a batch (more than their headers declare)"
+                    ) from exc
+                used += cap
+                entries.append((name, ("too_large", str(exc), 413)))
+                continue
+            except (OSError, EOFError, zipfile.BadZipFile, tarfile.TarError) as exc:
+                entries.append((name, ("bad_archive", f"{type(exc).__name__}: {exc}")))
+                continue
+            used += spooled.size
+            entries.append((name, spooled))
+    except (tarfile.TarError, zipfile.BadZipFile, EOFError, OSError) as exc:
+        if not entries:
+            raise error(
+                status.HTTP_422_UNPROCESSABLE_CONTENT,
+                "bad_archive",
+                f"the {kind} archive cannot be read: {type(exc).__name__}: {exc}",
+            ) from exc
+        entries.append(("(archive)", ("bad_archive", f"{type(exc).__name__}: {exc}")))
+    except BaseException:
+        _discard(entries)
+        raise
+    return entries
+
+
+def _discard(entries: list[tuple[str, storage.Spooled | tuple[Any, ...]]]) -> None:
+    for _, item in entries:
+        if isinstance(item, storage.Spooled):
+            item.discard()
 
 
 def _archive_batch(
@@ -146,29 +252,31 @@ def _archive_batch(
     cap: int,
 ) -> list[dict[str, Any]]:
     members = _zip_members if kind == "zip" else _tar_members
-    results = []
+    total_cap = settings.max_batch_bytes
     try:
-        for name, source in members(archive.path, settings.tmp_dir, cap):
-            if isinstance(source, tuple):
-                results.append(_refused(name, *source))
-                continue
-            try:
-                spooled = storage.spool_stream(source, settings.tmp_dir, cap, name)
-            except storage.UploadTooLarge as exc:
-                results.append(_refused(name, "too_large", str(exc), 413))
-                continue
-            except (OSError, EOFError, zipfile.BadZipFile, tarfile.TarError) as exc:
-                results.append(_refused(name, "bad_archive", f"{type(exc).__name__}: {exc}"))
-                continue
-            results.append(_ingest_one(request, sessions, settings, principal, spooled))
+        entries = _extract(
+            members(archive.path, cap, total_cap), settings.tmp_dir, cap, total_cap, kind
+        )
+    except ArchiveTooLarge as exc:
+        request.app.state.metrics.rejected.labels("archive_too_large").inc()
+        raise error(status.HTTP_413_CONTENT_TOO_LARGE, "archive_too_large", str(exc)) from exc
     except (tarfile.TarError, zipfile.BadZipFile, EOFError, OSError) as exc:
-        if not results:
-            raise error(
-                status.HTTP_422_UNPROCESSABLE_CONTENT,
-                "bad_archive",
-                f"the {kind} archive cannot be read: {type(exc).__name__}: {exc}",
-            ) from exc
-        results.append(_refused("(archive)", "bad_archive", f"{type(exc).__name__}: {exc}"))
+        raise error(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            "bad_archive",
+            f"the {kind} archive cannot be read: {type(exc).__name__}: {exc}",
+        ) from exc
+    results = []
+    entries.reverse()  # taken from the end, in the archive's order
+    try:
+        while entries:
+            name, item = entries.pop()
+            if isinstance(item, storage.Spooled):
+                results.append(_ingest_one(request, sessions, settings, principal, item))
+            else:
+                results.append(_refused(name, *item))
+    finally:
+        _discard(entries)
     return results
 
 
@@ -201,7 +309,11 @@ def _archive_batch(
     },
     responses={
         **ERRORS,
-        413: {"model": ErrorBody, "description": "the whole body is larger than the cap"},
+        413: {
+            "model": ErrorBody,
+            "description": "the whole body is larger than the cap (too_large), or the files "
+            "of an archive are, uncompressed, larger than max_batch_bytes (archive_too_large)",
+        },
         415: {"model": ErrorBody},
         422: {"model": ErrorBody, "description": "an archive that cannot be read at all"},
     },
@@ -216,14 +328,15 @@ async def upload_batch(
     in the order of the form or the archive. 200 even when some files were refused."""
     metrics = request.app.state.metrics
     cap = principal.max_upload_bytes or settings.max_upload_bytes
-    content_type = (request.headers.get("content-type") or "").lower()
+    sent_type = request.headers.get("content-type") or ""
+    content_type = sent_type.lower()
     length = request.headers.get("content-length")
     if length is not None and length.isdigit() and int(length) > cap:
         metrics.rejected.labels("too_large").inc()
         raise error(413, "too_large", f"the body of {length} bytes is larger than {cap} bytes")
     try:
         if content_type.startswith("multipart/form-data"):
-            parts = await storage.spool_parts(request.stream(), settings.tmp_dir, cap, content_type)
+            parts = await storage.spool_parts(request.stream(), settings.tmp_dir, cap, sent_type)
             results = []
             for spooled in parts:
                 results.append(
@@ -293,18 +406,20 @@ async def assess_only(
     principal: IngestDep,
     settings: SettingsDep,
     vehicle_type: Annotated[
-        str | None, Query(description="the vehicle type when the consist does not say")
+        VehicleType | None, Query(description="the vehicle type when the consist does not say")
     ] = None,
 ) -> JSONResponse:
     """The per-wheel assessment (every field of ``scalewatch assess --json``) of the pass in the
     body; nothing is stored, no job, no alarm."""
     cap = principal.max_upload_bytes or settings.max_upload_bytes
-    content_type = (request.headers.get("content-type") or "application/json").lower()
-    raw_format = "json" if content_type.startswith("application/json") else "mcap"
+    sent_type = request.headers.get("content-type") or "application/json"
+    raw_format = "json" if sent_type.lower().startswith("application/json") else "mcap"
     try:
-        spooled = await storage.spool_body(request.stream(), settings.tmp_dir, cap, content_type)
+        spooled = await storage.spool_body(request.stream(), settings.tmp_dir, cap, sent_type)
     except storage.UploadTooLarge as exc:
         raise error(413, "too_large", str(exc)) from exc
+    except storage.BadUpload as exc:
+        raise error(422, "bad_upload", str(exc)) from exc
     try:
         recording = await run_in_threadpool(
             validate, spooled.path, raw_format, settings.max_pass_duration_s

@@ -21,6 +21,7 @@ from starlette.staticfiles import StaticFiles
 
 from service import dashboard_data
 from service.api.deps import ERRORS, FleetReadDep, SessionDep, error, require
+from service.api.fields import WheelId
 from service.api.schemas import ErrorBody, Me, Overview, WheelAssessment
 from service.ingest import Principal
 from service.models import ApiKey, Wheel
@@ -105,13 +106,13 @@ def get_overview(
 
 
 @router.get(
-    "/wheels/{wheel_id}/assessment",
+    "/wheels/{wheel_id:id}/assessment",
     summary="A wheel's newest assessment",
     response_model=WheelAssessment,
     responses={**ERRORS, 404: {"model": ErrorBody}},
 )
 def get_wheel_assessment(
-    request: Request, _: FleetReadDep, session: SessionDep, wheel_id: int
+    request: Request, _: FleetReadDep, session: SessionDep, wheel_id: WheelId
 ) -> JSONResponse:
     """The wheel's newest assessment with every field (the measured ``signature`` and its
     ``best_match`` in the library, the ``rule`` behind the restriction), the operating limit of

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from fastapi import APIRouter, Request
@@ -37,8 +38,9 @@ def _library() -> dict[str, Any]:
         library_document()
     except Unavailable as exc:
         return {"ok": False, "detail": exc.message}
-    except Exception as exc:
-        return {"ok": False, "detail": f"cannot load: {type(exc).__name__}: {exc}"}
+    except Exception as exc:  # the reason (and the library's path) goes to the log only
+        logging.getLogger("scalewatch.api").warning("the library cannot load: %s", exc)
+        return {"ok": False, "detail": f"cannot load: {type(exc).__name__}"}
     return {"ok": True, "detail": "loaded"}
 
 

@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 
 from service import jobs
 from service.api.deps import ERRORS, AdminDep, ReadDep, SessionDep, error
+from service.api.fields import JobId
 from service.api.schemas import ErrorBody, JobOut
 from service.models import AuditEvent, Job
 from service.report import job_out
@@ -24,20 +25,20 @@ def _get_job(session: SessionDep, job_id: int) -> Job:
     return job
 
 
-@router.get("/{job_id}", response_model=JobOut, responses={**ERRORS, 404: {"model": ErrorBody}})
-def get_job(_: ReadDep, session: SessionDep, job_id: int) -> dict[str, Any]:
+@router.get("/{job_id:id}", response_model=JobOut, responses={**ERRORS, 404: {"model": ErrorBody}})
+def get_job(_: ReadDep, session: SessionDep, job_id: JobId) -> dict[str, Any]:
     """A job: its status, attempts, lease and, when it failed, its error code and message."""
     return job_out(_get_job(session, job_id))
 
 
 @router.post(
-    "/{job_id}/retry",
+    "/{job_id:id}/retry",
     status_code=status.HTTP_202_ACCEPTED,
     response_model=JobOut,
     responses={**ERRORS, 404: {"model": ErrorBody}, 409: {"model": ErrorBody}},
 )
 def retry_job(
-    request: Request, principal: AdminDep, session: SessionDep, job_id: int
+    request: Request, principal: AdminDep, session: SessionDep, job_id: JobId
 ) -> JSONResponse:
     """Queue a failed job again (admin)."""
     job = _get_job(session, job_id)

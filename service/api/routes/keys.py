@@ -8,6 +8,7 @@ from fastapi import APIRouter, Request, Response, status
 from sqlalchemy import select
 
 from service.api.deps import ERRORS, AdminDep, SessionDep, error
+from service.api.fields import KeyId
 from service.api.schemas import ErrorBody, KeyCreate, KeyCreated, KeyOut
 from service.auth import create_key
 from service.db import utcnow
@@ -55,11 +56,13 @@ def list_keys(_: AdminDep, session: SessionDep) -> list[dict[str, Any]]:
 
 
 @router.delete(
-    "/{key_id}",
+    "/{key_id:id}",
     status_code=status.HTTP_204_NO_CONTENT,
     responses={**ERRORS, 404: {"model": ErrorBody}},
 )
-def revoke_key(request: Request, principal: AdminDep, session: SessionDep, key_id: int) -> Response:
+def revoke_key(
+    request: Request, principal: AdminDep, session: SessionDep, key_id: KeyId
+) -> Response:
     """Revoke a key: it is refused (401) from now on."""
     row = session.get(ApiKey, key_id)
     if row is None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Header, Query, Request, status
@@ -26,6 +25,16 @@ from service.api.deps import (
     SettingsDep,
     error,
 )
+from service.api.fields import (
+    IDENTIFIER_PATTERN,
+    Offset,
+    PassId,
+    Sha256,
+    Sha256Path,
+    StationId,
+    Time,
+    next_link,
+)
 from service.api.schemas import (
     ErrorBody,
     JobOut,
@@ -38,7 +47,7 @@ from service.api.schemas import (
     ReassessQuery,
 )
 from service.ingest import IdempotencyMismatch, Outcome, ingest
-from service.models import ASSESSMENT_FIELDS, AuditEvent, Job, Pass
+from service.models import ASSESSMENT_FIELDS, IDEMPOTENCY_KEY_LENGTH, AuditEvent, Job, Pass
 from service.report import (
     CachedReport,
     ReportCache,
@@ -174,7 +183,8 @@ async def upload_pass(
         str | None,
         Header(
             alias="Idempotency-Key",
-            max_length=200,
+            max_length=IDEMPOTENCY_KEY_LENGTH,
+            pattern=IDENTIFIER_PATTERN,
             description="a retry with the same key and body gets the first answer again",
         ),
     ] = None,
@@ -189,7 +199,8 @@ async def upload_pass(
     """
     metrics = request.app.state.metrics
     cap = principal.max_upload_bytes or settings.max_upload_bytes
-    content_type = (request.headers.get("content-type") or "application/vnd.mcap").lower()
+    sent_type = request.headers.get("content-type") or "application/vnd.mcap"
+    content_type = sent_type.lower()  # for the media type; the boundary keeps its case
     if not content_type.startswith((*MCAP_TYPES, "application/json", "multipart/form-data")):
         metrics.rejected.labels("unsupported_media_type").inc()
         raise error(
@@ -207,7 +218,7 @@ async def upload_pass(
             f"the body of {length} bytes is larger than the limit of {cap} bytes",
         )
     try:
-        spooled = await storage.spool_body(request.stream(), settings.tmp_dir, cap, content_type)
+        spooled = await storage.spool_body(request.stream(), settings.tmp_dir, cap, sent_type)
     except storage.UploadTooLarge as exc:
         metrics.rejected.labels("too_large").inc()
         raise error(status.HTTP_413_CONTENT_TOO_LARGE, "too_large", str(exc)) from exc
@@ -241,15 +252,14 @@ def list_passes(
     request: Request,
     _: ReadDep,
     session: SessionDep,
-    station: Annotated[str | None, Query(description="station id")] = None,
-    since: Annotated[datetime | None, Query(description="recorded at or after (RFC 3339)")] = None,
-    until: Annotated[datetime | None, Query(description="recorded before (RFC 3339)")] = None,
+    settings: SettingsDep,
+    station: Annotated[StationId | None, Query(description="station id")] = None,
+    since: Annotated[Time | None, Query(description="recorded at or after (RFC 3339)")] = None,
+    until: Annotated[Time | None, Query(description="recorded before (RFC 3339)")] = None,
     status_: Annotated[PassStatus | None, Query(alias="status")] = None,
-    sha256: Annotated[
-        str | None, Query(min_length=64, max_length=64, description="the file's SHA-256 (hex)")
-    ] = None,
+    sha256: Annotated[Sha256 | None, Query(description="the file's SHA-256 (hex)")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
 ) -> dict[str, Any]:
     """Passes, the newest recording first, filtered by station, time range and status."""
     where = []
@@ -276,7 +286,7 @@ def list_passes(
     ).all()
     next_url = None
     if offset + len(rows) < total:
-        next_url = str(request.url.include_query_params(offset=offset + limit, limit=limit))
+        next_url = next_link(request, settings.public_url, offset=offset + limit, limit=limit)
     return {
         "items": [pass_summary(r) for r in rows],
         "total": total,
@@ -325,7 +335,7 @@ def _get_pass(session: SessionDep, pass_id: int) -> Pass:
 
 
 @router.get(
-    "/{pass_id}",
+    "/{pass_id:id}",
     summary="The per-train report of a pass",
     response_model=PassReport,
     responses={
@@ -338,7 +348,7 @@ def _get_pass(session: SessionDep, pass_id: int) -> Pass:
 async def get_pass(
     request: Request,
     _: ReadDep,
-    pass_id: int,
+    pass_id: PassId,
     sort: Annotated[
         Literal["consist", "severity"],
         Query(description="consist: in the order they passed; severity: worst first"),
@@ -407,7 +417,7 @@ def _report_entry(app: Any, pass_id: int, sort: str, history: bool, as_csv: bool
 
 
 @router.get(
-    "/{pass_id}/raw",
+    "/{pass_id:id}/raw",
     summary="The original file of a pass",
     response_class=FileResponse,
     responses={
@@ -415,14 +425,18 @@ def _report_entry(app: Any, pass_id: int, sort: str, history: bool, as_csv: bool
         200: {
             "content": {
                 "application/vnd.mcap": {"schema": {"type": "string", "format": "binary"}},
-                "application/json": {"schema": {"type": "string", "format": "binary"}},
+                "application/json": {
+                    "schema": {"type": "object", "description": "the JSON form as uploaded"}
+                },
             },
             "description": "the bytes as uploaded (ETag: the sha256)",
         },
         404: {"model": ErrorBody},
     },
 )
-def get_raw(_: ReadDep, session: SessionDep, settings: SettingsDep, pass_id: int) -> FileResponse:
+def get_raw(
+    _: ReadDep, session: SessionDep, settings: SettingsDep, pass_id: PassId
+) -> FileResponse:
     """The bytes exactly as uploaded."""
     row = _get_pass(session, pass_id)
     path = settings.data_dir / row.raw_path
@@ -443,7 +457,7 @@ def get_raw(_: ReadDep, session: SessionDep, settings: SettingsDep, pass_id: int
     response_model=PassFound,
     responses={**ERRORS, 404: {"model": ErrorBody}},
 )
-def find_by_sha256(_: LookupDep, session: SessionDep, sha256: str) -> dict[str, Any]:
+def find_by_sha256(_: LookupDep, session: SessionDep, sha256: Sha256Path) -> dict[str, Any]:
     """The pass stored from the file of this SHA-256 (hex), or 404: what ``scalewatch upload``
     asks before it sends a file (a ``read`` or an ``ingest`` key)."""
     row = session.scalars(select(Pass).where(Pass.sha256 == sha256.lower())).first()
@@ -470,7 +484,7 @@ def _wake(request: Request) -> None:
 
 
 @router.post(
-    "/{pass_id}/reassess",
+    "/{pass_id:id}/reassess",
     summary="Assess a pass again",
     status_code=status.HTTP_202_ACCEPTED,
     response_model=JobOut,
@@ -481,7 +495,7 @@ def reassess_pass(
     principal: AdminDep,
     session: SessionDep,
     settings: SettingsDep,
-    pass_id: int,
+    pass_id: PassId,
 ) -> JSONResponse:
     """Queue a new assessment of the pass under the current library and policy (admin). The
     earlier assessments are kept (``GET /passes/{id}?history=true``); the report shows the

@@ -12,6 +12,7 @@ from sqlalchemy import select
 from service import fleet
 from service.api.csvout import CSV_CONTENT, csv_response, wants_csv
 from service.api.deps import ERRORS, FleetReadDep, MaintenanceDep, SessionDep, error
+from service.api.fields import VehiclePath, WheelId
 from service.api.schemas import ErrorBody, EventIn, EventOut, VehicleOut, WheelHistory, WheelOut
 from service.db import utcnow
 from service.models import AuditEvent, Vehicle, Wheel, WheelsetEvent
@@ -68,7 +69,9 @@ def _vehicle_csv(report: dict[str, Any]) -> Response:
     response_model=VehicleOut,
     responses={**ERRORS, **NOT_FOUND, **CSV_CONTENT},
 )
-def get_vehicle(request: Request, _: FleetReadDep, session: SessionDep, vehicle_id: str) -> Any:
+def get_vehicle(
+    request: Request, _: FleetReadDep, session: SessionDep, vehicle_id: VehiclePath
+) -> Any:
     """Every wheel (its latest estimate and alarm), the worst level, the strictest speed
     restriction, when and where last seen. ``{vehicle_id}`` is the vehicle's id as the stations
     report it (or the service's number of a vehicle without one). ``Accept: text/csv``: one row
@@ -87,7 +90,7 @@ def get_vehicle(request: Request, _: FleetReadDep, session: SessionDep, vehicle_
     responses={**ERRORS, **NOT_FOUND, 422: {"model": ErrorBody}},
 )
 def add_event(
-    principal: MaintenanceDep, session: SessionDep, vehicle_id: str, body: EventIn
+    principal: MaintenanceDep, session: SessionDep, vehicle_id: VehiclePath, body: EventIn
 ) -> dict[str, Any]:
     """A wheelset ``replaced`` or ``reprofiled`` (both wheels of the axle, or ``side``) starts a
     new history of its wheels and closes their alarms; ``measured`` keeps a workshop measurement
@@ -129,7 +132,9 @@ def add_event(
     response_model=list[EventOut],
     responses={**ERRORS, **NOT_FOUND},
 )
-def list_events(_: FleetReadDep, session: SessionDep, vehicle_id: str) -> list[dict[str, Any]]:
+def list_events(
+    _: FleetReadDep, session: SessionDep, vehicle_id: VehiclePath
+) -> list[dict[str, Any]]:
     """Every event of the vehicle, oldest first."""
     vehicle = _vehicle(session, vehicle_id)
     events = session.scalars(
@@ -141,18 +146,18 @@ def list_events(_: FleetReadDep, session: SessionDep, vehicle_id: str) -> list[d
 
 
 @router.get(
-    "/wheels/{wheel_id}",
+    "/wheels/{wheel_id:id}",
     summary="A wheel",
     response_model=WheelOut,
     responses={**ERRORS, **NOT_FOUND},
 )
-def get_wheel(_: FleetReadDep, session: SessionDep, wheel_id: int) -> dict[str, Any]:
+def get_wheel(_: FleetReadDep, session: SessionDep, wheel_id: WheelId) -> dict[str, Any]:
     """The wheel, its latest estimate in its current history, and its alarm."""
     return fleet.wheel_summary(session, _wheel(session, wheel_id))
 
 
 @router.get(
-    "/wheels/{wheel_id}/history",
+    "/wheels/{wheel_id:id}/history",
     summary="A wheel's estimates across passes",
     response_model=WheelHistory,
     responses={**ERRORS, **NOT_FOUND},
@@ -160,7 +165,7 @@ def get_wheel(_: FleetReadDep, session: SessionDep, wheel_id: int) -> dict[str, 
 def get_wheel_history(
     _: FleetReadDep,
     session: SessionDep,
-    wheel_id: int,
+    wheel_id: WheelId,
     all_histories: Annotated[
         bool,
         Query(alias="all", description="also the passes before a wheelset replaced/reprofiled"),

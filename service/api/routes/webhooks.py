@@ -8,7 +8,8 @@ from fastapi import APIRouter, Query, Request, Response, status
 from sqlalchemy import select
 
 from service import webhooks
-from service.api.deps import ERRORS, AdminDep, SessionDep, error
+from service.api.deps import ERRORS, AdminDep, SessionDep, SettingsDep, error
+from service.api.fields import WebhookId
 from service.api.schemas import (
     DeliveryOut,
     DeliveryStatus,
@@ -18,6 +19,7 @@ from service.api.schemas import (
     WebhookOut,
 )
 from service.models import AuditEvent, Webhook, WebhookDelivery
+from service.webhook_targets import TargetRefused
 
 router = APIRouter(prefix="/webhooks", tags=["webhooks"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorBody}}
@@ -42,14 +44,33 @@ def _hook(session: SessionDep, webhook_id: int) -> Webhook:
     summary="Register a webhook",
     status_code=status.HTTP_201_CREATED,
     response_model=WebhookCreated,
-    responses=ERRORS,
+    responses={
+        **ERRORS,
+        422: {
+            "model": ErrorBody,
+            "description": "a URL the operator's policy refuses (its code names the reason)",
+        },
+    },
 )
-def create_webhook(principal: AdminDep, session: SessionDep, body: WebhookCreate) -> dict[str, Any]:
+def create_webhook(
+    principal: AdminDep, session: SessionDep, settings: SettingsDep, body: WebhookCreate
+) -> dict[str, Any]:
     """A receiver URL and the secret its deliveries are signed with (generated when not given;
     the answer shows it, once). Every new ``exceeds`` alarm (``alarm.exceeds``) and every
-    reopened alarm (``alarm.reopened``) is POSTed to it, signed, with retries."""
+    reopened alarm (``alarm.reopened``) is POSTed to it, signed, with retries.
+
+    The URL must be one the operator allows (422 otherwise, its code naming the reason):
+    ``https`` (``http`` only with ``SCALEWATCH_WEBHOOK_ALLOW_HTTP``), no credentials, a host
+    that resolves only to public addresses or is on ``SCALEWATCH_WEBHOOK_ALLOW``
+    (``scheme_not_allowed``, ``credentials_in_url``, ``host_not_allowed``,
+    ``address_not_allowed``, ``host_unresolvable``, ``bad_url``)."""
+    url = str(body.url)
+    try:
+        settings.webhook_policy.check_url(url)
+    except TargetRefused as exc:
+        raise error(422, exc.code, f"url: {exc.message}") from None
     hook = Webhook(
-        url=str(body.url),
+        url=url,
         secret=body.secret or webhooks.new_secret(),
         events=list(body.events or webhooks.EVENTS),
         description=body.description,
@@ -77,25 +98,33 @@ def list_webhooks(_: AdminDep, session: SessionDep) -> list[dict[str, Any]]:
 
 
 @router.get(
-    "/{webhook_id}",
+    "/{webhook_id:id}",
     summary="A webhook",
     response_model=WebhookOut,
     responses={**ERRORS, **NOT_FOUND},
 )
-def get_webhook(_: AdminDep, session: SessionDep, webhook_id: int) -> dict[str, Any]:
+def get_webhook(_: AdminDep, session: SessionDep, webhook_id: WebhookId) -> dict[str, Any]:
     return _out(_hook(session, webhook_id))
 
 
 @router.delete(
-    "/{webhook_id}",
+    "/{webhook_id:id}",
     summary="Stop a webhook",
     status_code=status.HTTP_204_NO_CONTENT,
     responses={**ERRORS, **NOT_FOUND},
 )
-def delete_webhook(principal: AdminDep, session: SessionDep, webhook_id: int) -> Response:
-    """No more deliveries to it (its log stays readable)."""
+def delete_webhook(principal: AdminDep, session: SessionDep, webhook_id: WebhookId) -> Response:
+    """No more deliveries to it: those still pending are marked failed, never sent (its log
+    stays readable)."""
     hook = _hook(session, webhook_id)
     hook.active = False
+    for pending in session.scalars(
+        select(WebhookDelivery).where(
+            WebhookDelivery.webhook_id == hook.id, WebhookDelivery.status == "pending"
+        )
+    ):
+        pending.status = "failed"
+        pending.last_error = "the webhook was deleted before this delivery was sent"
     session.add(
         AuditEvent(
             api_key_id=principal.key_id,
@@ -109,7 +138,7 @@ def delete_webhook(principal: AdminDep, session: SessionDep, webhook_id: int) ->
 
 
 @router.get(
-    "/{webhook_id}/deliveries",
+    "/{webhook_id:id}/deliveries",
     summary="The delivery log of a webhook",
     response_model=list[DeliveryOut],
     responses={**ERRORS, **NOT_FOUND},
@@ -118,7 +147,7 @@ def list_deliveries(
     request: Request,
     _: AdminDep,
     session: SessionDep,
-    webhook_id: int,
+    webhook_id: WebhookId,
     status_: Annotated[DeliveryStatus | None, Query(alias="status")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
 ) -> list[dict[str, Any]]:
