@@ -51,6 +51,15 @@ def service_env(data_dir: Path, database_url: str, **settings: object) -> dict[s
     return env
 
 
+def database_for(request: Any, data_dir: Path) -> str:
+    """The database of a fixture parametrised ``sqlite`` / ``postgresql``: SQLite in
+    ``data_dir``, or a new database of this session on the PostgreSQL server (which skips,
+    saying why, where none is named)."""
+    if request.param == "sqlite":
+        return f"sqlite:///{data_dir / 'scalewatch.db'}"
+    return str(request.getfixturevalue("postgres_database")())
+
+
 def scalewatch(
     *args: str, env: Mapping[str, str], timeout: float = 120
 ) -> subprocess.CompletedProcess[str]:

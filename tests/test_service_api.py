@@ -24,6 +24,7 @@ from detector.recording import pass_to_json
 from tests.service_helpers import (
     Response,
     Server,
+    database_for,
     multipart,
     scalewatch,
     station_mcap,
@@ -75,10 +76,7 @@ def service(
 ) -> Iterator[Service]:
     root = tmp_path_factory.mktemp(f"service-{request.param}")
     data_dir = root / "data"
-    if request.param == "sqlite":
-        url = f"sqlite:///{data_dir / 'scalewatch.db'}"
-    else:
-        url = request.getfixturevalue("postgres_database")()
+    url = database_for(request, data_dir)
     server = Server(
         data_dir,
         url,

@@ -29,6 +29,7 @@ from service.models import (
 from tests.service_helpers import (
     Response,
     Server,
+    database_for,
     multipart,
     scalewatch,
     station_mcap,
@@ -72,10 +73,7 @@ def service(
 ) -> Iterator[Service]:
     root = tmp_path_factory.mktemp(f"inputs-{request.param}")
     data_dir = root / "data"
-    if request.param == "sqlite":
-        url = f"sqlite:///{data_dir / 'scalewatch.db'}"
-    else:
-        url = request.getfixturevalue("postgres_database")()
+    url = database_for(request, data_dir)
     server = Server(data_dir, url, settings={"embedded_worker": False})
     try:
         server.start(timeout=300)

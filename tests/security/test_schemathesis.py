@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.service_helpers import Server, scalewatch, wait_for
+from tests.service_helpers import Server, database_for, scalewatch, wait_for
 
 pytest.importorskip("schemathesis")
 
@@ -69,10 +69,7 @@ def _config(key: str, victim_key_id: int) -> str:
 @pytest.fixture(params=["sqlite", "postgresql"])
 def demo_server(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[tuple[Server, str]]:
     data_dir = tmp_path / "data"
-    if request.param == "sqlite":
-        url = f"sqlite:///{data_dir / 'scalewatch.db'}"
-    else:
-        url = request.getfixturevalue("postgres_database")()
+    url = database_for(request, data_dir)
     # first the demo passes, one of them at least assessed by the embedded worker (wheels,
     # vehicles, alarms)...
     seeding = Server(data_dir, url, settings={"embedded_worker": True}, args=("--demo",))
