@@ -855,6 +855,8 @@ def analyse(pass_: Pass, config: AnalysisConfig | None = None) -> PassAnalysis:
                 )
             if 2 * k + ri in attribution.unseparated:
                 reasons.append(attribution.unseparated[2 * k + ri])
+            if ident.unreconciled:
+                reasons.append(ident.unreconciled)
             if ident.orientation == "unknown":
                 reasons.append("vehicle orientation unknown: side and axle number assumed")
             level: Level = "ok" if not reasons else "unknown"

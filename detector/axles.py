@@ -9,19 +9,30 @@ Finding (:func:`find_axles`):
    centre sensor, with the noise and any one sensor's faults averaged out. Peaks of prominence
    above ``min_prominence_n``, height above four times that (the bump between the negative
    lobes of two far-apart bogies is no axle) and at least ``min_axle_spacing_m`` apart are
-   axles.
+   axles. The height is measured from each sensor's *unloaded* level: the caller's baseline (a
+   low percentile of the load) is corrected, once the first travel is known, to the median of
+   the sensor's quiet samples (no axle within ``quiet_reach_m``; :func:`quiet_levels`). A low
+   percentile sits in the rail's dips, not at zero: on the second model's two loaded passenger
+   coaches at 37 km/h with scales (second-model-0: bogies 14.6 m apart, the rail lifting beside
+   a 120 kN bogie and rebounding after each strike, to −36 kN at a pad) it lay 2.0–2.8 kN
+   below the unloaded level, so the level between two bogies' negative lobes stood 2.4 kN high,
+   at the height an axle needs, and was taken for three more axles.
 3. Each axle's passage over each working sensor: the local maximum of that sensor's load
    (smoothed over ``SMOOTH_M`` of travel, so that impacts do not move it) near the time the
    speed predicts, refined by a parabola through the three samples around it.
 4. :func:`detector.speed.fit_trajectory` fits one rigid string of axles to all passages; the
    delay and sum is done once more with the fitted travel (a train that brakes hard smears the
-   first one) and the axles found again.
+   first one) and from the quiet levels, and the axles found again.
 
 Naming (:func:`identify`): axles in the order they pass are given to the consist's vehicles in
 order (``axles`` of each vehicle, or the type's usual count); a vehicle that leads with its A end
 has its axle 1 first. When the consist is missing or its axle count disagrees with the axles
 found, the axles are grouped into bogies by their spacing and bogies paired into vehicles, and
-the identity is flagged. Wheel side (vehicle frame) from rail (track frame): looking along the
+the identity is flagged. Where the axles found still cannot be reconciled with the consist (a
+different number of vehicles, or a vehicle whose recorded axle count is not what was found:
+a phantom or a missed axle), every axle's identity carries that as ``unreconciled`` and the
+analysis reports every wheel of the pass ``unknown`` with it: no verdict on a wheel that may
+not exist or may be another's. Wheel side (vehicle frame) from rail (track frame): looking along the
 travel, a vehicle leading with its A end has its left side on the left; travelling towards
 decreasing position swaps the track's rails (:func:`side_of`).
 """
@@ -140,6 +151,47 @@ def _peaks(
     return peaks.astype(np.int64)
 
 
+def travel_of(trajectory: Trajectory, t: FloatArray) -> FloatArray:
+    """The leading axle's travel s(t) [m], extrapolated at the end speeds outside the times the
+    fit rests on (a cubic's own extrapolation may turn back over a long quiet recording)."""
+    t0, t1 = trajectory.t_range
+    tc = np.clip(t, t0, t1)
+    s = np.asarray(trajectory.spline(tc), dtype=float)
+    v0 = float(trajectory.speed(t0))
+    v1 = float(trajectory.speed(t1))
+    return np.where(t < t0, s + v0 * (t - t0), np.where(t > t1, s + v1 * (t - t1), s))
+
+
+def quiet_levels(
+    slow: FloatArray,
+    t: FloatArray,
+    q: FloatArray,
+    trajectory: Trajectory,
+    *,
+    reach_m: float,
+    min_samples: int = 10,
+) -> tuple[FloatArray, IntArray]:
+    """Each sensor's unloaded level: the median of its samples with no axle within ``reach_m``
+    [m] of it (0 where it has fewer than ``min_samples`` of them), and how many there were.
+
+    ``slow`` (channels, n) [N] at times ``t``; ``q`` the sensors' travel coordinates [m]. The
+    axles are those of ``trajectory``; a phantom among them only hides a few more samples.
+    """
+    s_t = travel_of(trajectory, t)
+    b = np.sort(np.asarray(trajectory.offsets_m, dtype=float))
+    level = np.zeros(slow.shape[0])
+    count = np.zeros(slow.shape[0], dtype=np.int64)
+    for i in range(slow.shape[0]):
+        x = s_t - q[i]  # axle k is over the sensor where x = b_k
+        j = np.clip(np.searchsorted(b, x), 1, len(b) - 1) if len(b) > 1 else np.zeros(len(x), int)
+        near = np.minimum(np.abs(x - b[j]), np.abs(x - b[np.maximum(j - 1, 0)]))
+        quiet = near > reach_m
+        count[i] = int(quiet.sum())
+        if count[i] >= min_samples:
+            level[i] = float(np.median(slow[i, quiet]))
+    return level, count
+
+
 def _passages(
     slow: FloatArray,
     t: FloatArray,
@@ -188,11 +240,14 @@ def find_axles(
     min_prominence_n: float,
     min_axle_spacing_m: float,
     knot_spacing_s: float,
+    quiet_reach_m: float = 4.5,
 ) -> AxleTiming:
     """Find and time every axle (see the module docstring).
 
     ``slow``: working sensors' loads, baseline removed, at the slow rate (n_channels, n) [N];
-    ``t`` their times [s]; ``q`` the sensors' travel coordinates [m].
+    ``t`` their times [s]; ``q`` the sensors' travel coordinates [m]. The baseline may be rough
+    (a low percentile): after the first round each sensor's level is taken from its quiet
+    samples, those with no axle within ``quiet_reach_m`` [m] (:func:`quiet_levels`).
     """
     dt = float(t[1] - t[0])
     qs = q[usable]
@@ -234,6 +289,12 @@ def find_axles(
             n_ax = int(good.sum())
         trajectory, kept = fit_trajectory(pa, pt, q[pc], n_ax, knot_spacing_s=knot_spacing_s)
         result = AxleTiming(trajectory, pa, pc, pt, kept, v0)
+        if travel_time is None:
+            # the next delay and sum stands on each sensor's unloaded level, not on the rough
+            # baseline: the level between the negative lobes of far-apart bogies is then ~0,
+            # below the height an axle needs (a peak's position does not depend on it)
+            level, _ = quiet_levels(slow, t, q, trajectory, reach_m=quiet_reach_m)
+            slow = slow - level[:, None]
         # the next delay and sum follows the fitted travel
         s_t = trajectory.spline(t)
         travel_time = np.empty((len(q), len(t)))
@@ -270,6 +331,9 @@ class AxleIdentity:
     wheel_radius_m: float | None = None  # from the vehicle register, when the consist gives it
     nominal_axle_load_n: float | None = None  # likewise (both wheels) [N]
     nominal_vehicle_load_n: float | None = None  # the vehicle's nominal total load [N]
+    unreconciled: str | None = None
+    """Why the axles found cannot be reconciled with the recorded consist (every wheel of the
+    pass is then ``unknown`` with this reason); None when they can, or no consist is recorded."""
 
 
 def bogies_from_spacing(offsets_m: FloatArray, bogie_gap_m: float) -> list[list[int]]:
@@ -293,6 +357,7 @@ def identify(
     n = len(offsets_m)
     notes: list[str] = []
     counts: list[int] | None = None
+    unreconciled: str | None = None
     if consist:
         counts = [v.axles or TYPICAL_AXLES.get(v.vehicle_type, 0) for v in consist]
         if any(c == 0 for c in counts) or sum(counts) != n:
@@ -312,13 +377,27 @@ def identify(
         pairs = [[k for b in bogies[i : i + 2] for k in b] for i in range(0, len(bogies), 2)]
         if consist and len(consist) == len(pairs):
             vehicles = [(p, vv) for p, vv in zip(pairs, consist, strict=True)]
+            # a vehicle whose recorded axle count is not what was found holds a phantom or
+            # misses an axle: its naming, and its neighbours', is a guess
+            wrong = [
+                f"vehicle {i} ({len(p)} found, {vv.axles} recorded)"
+                for i, (p, vv) in enumerate(vehicles, start=1)
+                if vv is not None and vv.axles and vv.axles != len(p)
+            ]
+            if wrong:
+                unreconciled = _unreconciled(n, consist, "; ".join(wrong))
         else:
             if consist:
                 notes.append(
                     f"{len(pairs)} vehicles found from the axle spacing, {len(consist)} in the "
                     "consist: vehicles are unnamed"
                 )
+                unreconciled = _unreconciled(
+                    n, consist, f"{len(pairs)} vehicles found from the axle spacing"
+                )
             vehicles = [(p, None) for p in pairs]
+    if unreconciled is not None:
+        notes.append(unreconciled)
     out: list[AxleIdentity] = [AxleIdentity(0, 0, None, "unknown", "unknown", 0)] * n
     for number, (axles, v) in enumerate(vehicles, start=1):
         orientation = v.orientation if v is not None else "unknown"
@@ -344,5 +423,15 @@ def identify(
                 nominal_vehicle_load_n=(
                     None if v is None or v.nominal_load_kn is None else 1e3 * v.nominal_load_kn
                 ),
+                unreconciled=unreconciled,
             )
     return out, notes
+
+
+def _unreconciled(n: int, consist: Sequence[Vehicle], detail: str) -> str:
+    recorded = sum(v.axles or TYPICAL_AXLES.get(v.vehicle_type, 0) for v in consist)
+    return (
+        f"axle count not reconciled with the consist: {n} axles found, {recorded} recorded in "
+        f"{len(consist)} vehicles ({detail}): a phantom or a missed axle, the wheels cannot "
+        "be named"
+    )

@@ -103,7 +103,10 @@ class Score:
             f"defect type right (healthy/scale/flat): {f(self.defect_type_accuracy, '.1%')}",
         ]
         for limit, table in self.confusion.items():
-            out.append(f"levels at the {limit} mm limit (rows: truth; columns: level)")
+            out.append(
+                f"levels at the {limit} mm limit applied to every wheel (rows: truth; "
+                "columns: the level under it)"
+            )
             out.append(f"  {'':>10} " + " ".join(f"{lv:>8}" for lv in LEVELS))
             for truth_row, counts in table.items():
                 out.append(

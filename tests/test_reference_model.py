@@ -99,3 +99,51 @@ def test_a_short_pass_round_trips_through_the_writer(tmp_path: Path) -> None:
     assert scaled["height_mm"] == pytest.approx(1.5)
     assert any(i["in_zone"] and i["contact_force_kn"] > 60 for i in scaled["impacts"])
     json.dumps(truth)  # the truth JSON is plain data
+
+
+def test_figures_count_every_wheel_above_its_limit_reported_ok() -> None:
+    """The "levels at the 1 mm limit" table judges every wheel at 1 mm; the verdicts that count
+    are at the wheel's own limit. A passenger wheel of 1.07 mm reported ``exceeds`` (its 0.5 mm
+    limit) with an interval below 1 mm sits in that table's ``ok`` column (second-model-2) but is
+    no wheel reported ``ok``; a wheel above its limit reported ``ok`` is counted whether or not
+    its truth has a strike in the zone (missed exceedances count only those with one)."""
+    from benchmarks.reference_model.figures import (
+        figure_lines,
+        missed_exceedances,
+        silent_exceedances,
+    )
+    from detector.scoring import Wheel, level_at, score
+
+    def wheel(vtype: str, h: float, level: str, interval: list[float], in_zone: bool) -> Wheel:
+        row = {
+            "vehicle": 1,
+            "axle": 1,
+            "side": "left",
+            "defect": "flat",
+            "height_mm": sum(interval) / 2,
+            "height_interval_mm": interval,
+            "p_exceeds": {"0.5": 0.8 if interval[0] > 0.4 else 0.1, "1.0": 0.01},
+            "level": level,
+            "speed_kmh": 100.0,
+        }
+        truth = {
+            "vehicle_type": vtype,
+            "defect_type": "flat",
+            "height_mm": h,
+            "impacts": [{"in_zone": in_zone}],
+        }
+        return Wheel(row, truth)
+
+    passenger = wheel("passenger", 1.07, "exceeds", [0.40, 0.94], True)
+    assert level_at(passenger.row, 1.0) == "ok"  # the 1 mm table's "> 1, ok" entry
+    seen = wheel("freight", 1.2, "ok", [0.6, 0.9], True)
+    unseen = wheel("freight", 1.3, "ok", [0.6, 0.9], False)
+    wheels = [passenger, seen, unseen]
+    assert missed_exceedances(wheels) == [seen]
+    assert silent_exceedances(wheels) == [seen, unseen]
+    lines = figure_lines(wheels)
+    assert "MISSED EXCEEDANCES (above the limit, a strike seen, reported ok): 1" in lines
+    silent = "above the limit reported ok, a strike seen or not: 2 (no strike in the zone: 1)"
+    assert silent in lines
+    assert any(line.startswith("  unseen: ") and "1.30 mm" in line for line in lines)
+    assert any("applied to every wheel" in line for line in score(wheels).lines())

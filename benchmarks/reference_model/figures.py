@@ -4,7 +4,13 @@ Beside :func:`detector.scoring.score`'s figures: the mean *signed* height error 
 speed band and by static wheel load, flats by shape, verdict accuracy at each limit (0.5 and
 1.0 mm applied to every wheel), false alarms at each limit, ``unknown`` rates, and the **missed
 exceedances**: wheels above their vehicle type's limit reported ``ok`` although the station saw
-a strike (an impact of the truth ``in_zone``).
+a strike (an impact of the truth ``in_zone``), and beside them every wheel above its limit
+reported ``ok`` whether or not a strike was seen (:func:`silent_exceedances`: one with no strike
+in the zone would be a coverage failure, ``ok`` for a revolution the zone did not see). The
+score's tables "levels at the 0.5 / 1 mm limit" judge *every* wheel at that limit
+(:func:`detector.scoring.level_at`: the level a row would have under it), so a passenger wheel
+of 1.07 mm reported ``exceeds`` at its own 0.5 mm limit is counted ``ok`` in the 1 mm table
+when its interval stays below 1 mm; it is no wheel reported ``ok`` above its limit.
 """
 
 from __future__ import annotations
@@ -87,6 +93,19 @@ def missed_exceedances(
     ]
 
 
+def silent_exceedances(
+    wheels: Sequence[Wheel], limits: Mapping[str, float] | None = None
+) -> list[Wheel]:
+    """Wheels above their own limit whose *reported* level is ``ok``, a strike seen or not."""
+    lim = dict(limits or DEFAULT_LIMITS)
+    return [
+        w
+        for w in wheels
+        if w.true_height > lim.get(str(w.truth.get("vehicle_type") or "freight"), 0.5)
+        and w.row["level"] == "ok"
+    ]
+
+
 def figure_lines(wheels: Sequence[Wheel], limits: Mapping[str, float] | None = None) -> list[str]:
     """The figures as text lines."""
     lim = dict(limits or DEFAULT_LIMITS)
@@ -155,6 +174,13 @@ def figure_lines(wheels: Sequence[Wheel], limits: Mapping[str, float] | None = N
     missed = missed_exceedances(wheels, lim)
     out.append(f"MISSED EXCEEDANCES (above the limit, a strike seen, reported ok): {len(missed)}")
     out.extend("  missed: " + describe(w) for w in missed)
+    silent = silent_exceedances(wheels, lim)
+    unseen = [w for w in silent if not struck(w)]
+    out.append(
+        f"above the limit reported ok, a strike seen or not: {len(silent)} "
+        f"(no strike in the zone: {len(unseen)})"
+    )
+    out.extend("  unseen: " + describe(w) for w in unseen)
     return out
 
 
@@ -171,4 +197,4 @@ def _mean(xs: Sequence[float]) -> float | None:
     return float(np.mean(xs)) if xs else None
 
 
-__all__: list[str] = ["figure_lines", "missed_exceedances", "struck"]
+__all__: list[str] = ["figure_lines", "missed_exceedances", "silent_exceedances", "struck"]
