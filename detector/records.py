@@ -23,8 +23,10 @@ from pydantic import (
     ConfigDict,
     Field,
     PlainSerializer,
+    SerializerFunctionWrapHandler,
     WithJsonSchema,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -92,6 +94,10 @@ class Wheelset(_Record):
     )
 
 
+REGISTER_FIELDS = ("nominal_load_kn", "wheel_radius_m", "wheelsets")
+"""The fields of :class:`Vehicle` that profile version 2 adds (register data)."""
+
+
 class Vehicle(_Record):
     """One vehicle of the consist, in the order the vehicles pass the station.
 
@@ -127,6 +133,17 @@ class Vehicle(_Record):
         max_length=MAX_AXLES_PER_VEHICLE,
         description="register data of single axles, at most one entry per axle",
     )
+
+    @model_serializer(mode="wrap")
+    def _register_only_when_given(self, handler: SerializerFunctionWrapHandler) -> Any:
+        """Register fields that are not given are left out (not written as null), so that a
+        pass without register data is a version-1 record any version-1 reader takes."""
+        data = handler(self)
+        if isinstance(data, dict):
+            for name in REGISTER_FIELDS:
+                if data.get(name) is None:
+                    data.pop(name, None)
+        return data
 
     @model_validator(mode="after")
     def _wheelsets(self) -> Vehicle:
@@ -185,7 +202,7 @@ class PassMetadata(_Record):
         """The first field of profile version 2 (register data) given, e.g.
         ``consist[0].wheel_radius_m``; None when there is none."""
         for i, vehicle in enumerate(self.consist or ()):
-            for name in ("nominal_load_kn", "wheel_radius_m", "wheelsets"):
+            for name in REGISTER_FIELDS:
                 if getattr(vehicle, name) is not None:
                     return f"consist[{i}].{name}"
         return None

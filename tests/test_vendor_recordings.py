@@ -228,6 +228,20 @@ def test_a_pass_without_register_data_is_still_version_1(recorded: Pass) -> None
     assert json.loads(pass_to_json(recorded))["version"] == 1
 
 
+VERSION_1_VEHICLE_FIELDS = {"vehicle_id", "vehicle_type", "orientation", "axles"}
+"""A consist entry of profile version 1 (docs/recording-format.md before register data): a
+version-1 reader forbids any other field, null or not."""
+
+
+def test_a_version_1_pass_holds_only_version_1_fields(recorded: Pass) -> None:
+    """Register fields that are not given are left out of the written records, not written as
+    null, so that a version-1 reader (which refuses unknown fields) reads the file."""
+    document = json.loads(pass_to_json(recorded))
+    assert {k for v in document["metadata"]["consist"] for k in v} <= VERSION_1_VEHICLE_FIELDS
+    written = recorded.metadata.model_dump(mode="json")
+    assert {k for v in written["consist"] for k in v} <= VERSION_1_VEHICLE_FIELDS
+
+
 def test_register_data_in_a_version_1_file_is_an_invalid_record(recorded: Pass) -> None:
     p = _with_consist(recorded, wheel_radius_m=0.45)
     metadata = p.metadata.model_dump(mode="json")
