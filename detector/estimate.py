@@ -1335,7 +1335,7 @@ def estimate_pass(
     joint = estimator.joint_estimates(analysis)
     by_key = {_wheel_key(analysis.wheels[w]): e for w, e in joint.items()}
     return [
-        by_key.get(_wheel_key(w)) or estimator.estimate(w, analysis)
+        by_key.get(_wheel_key(w)) or estimator.estimate_alone(w, analysis)
         for w in (wheels or analysis.wheels)
     ]
 

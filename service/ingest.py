@@ -70,12 +70,17 @@ class Outcome:
 def validate(path: Path, raw_format: str, max_duration_s: float) -> RecordedPass:
     """Read the upload with the detector's reader (RecordingError if it is not a valid pass),
     and check the identifiers the service would store (:func:`check_identifiers`)."""
-    if raw_format == "json":
-        recording = read_pass_json(path, max_duration_s=max_duration_s)
-    else:
-        recording = read_pass(path, max_duration_s=max_duration_s)
+    recording = read_recording(path, raw_format, max_duration_s)
     check_identifiers(recording)
     return recording
+
+
+def read_recording(path: Path, raw_format: str, max_duration_s: float) -> RecordedPass:
+    """A recording file in its stored format (``json``: the JSON form, else MCAP), read by the
+    detector's bounded readers (RecordingError if it is not a valid pass)."""
+    if raw_format == "json":
+        return read_pass_json(path, max_duration_s=max_duration_s)
+    return read_pass(path, max_duration_s=max_duration_s)
 
 
 def check_identifiers(recording: RecordedPass) -> None:

@@ -16,12 +16,11 @@ import time
 from pathlib import Path
 
 from detector.errors import RecordingError
-from detector.pass_json import read_pass_json
 from detector.passes import Pass as RecordedPass
-from detector.recording import read_pass
 from service import jobs, webhooks
 from service.assessor import AssessmentFailed, assess, warm_up
 from service.db import make_engine, make_sessionmaker
+from service.ingest import read_recording
 from service.models import Pass
 from service.settings import Settings
 
@@ -30,10 +29,7 @@ log = logging.getLogger("scalewatch.worker")
 
 def load_recording(data_dir: Path, pass_row: Pass, max_duration_s: float) -> RecordedPass:
     """Read a stored pass back from its raw file (RecordingError, or OSError if it is gone)."""
-    path = data_dir / pass_row.raw_path
-    if pass_row.raw_format == "json":
-        return read_pass_json(path, max_duration_s=max_duration_s)
-    return read_pass(path, max_duration_s=max_duration_s)
+    return read_recording(data_dir / pass_row.raw_path, pass_row.raw_format, max_duration_s)
 
 
 class Worker:

@@ -25,7 +25,7 @@ from detector.records import Vehicle as ConsistVehicle
 from service import jobs
 from service.db import make_engine, make_sessionmaker, utcnow
 from service.models import ASSESSMENT_FIELDS, Job
-from tests.service_helpers import Response, Server, scalewatch, station_pass
+from tests.service_helpers import Response, Server, role_keys, station_pass
 from tests.test_recording import mcap_bytes
 
 ROLES = ("read", "ingest", "maintenance", "admin")
@@ -176,19 +176,7 @@ def start_fleet(kind: str, root: Path, database_url: str, **settings: object) ->
         },
     )
     server.start()
-    created = scalewatch("keys", "create", "--role", "admin", env=server.env)
-    assert created.returncode == 0, created.stderr
-    keys = {"admin": created.stdout.strip()}
-    for role in ("read", "ingest", "maintenance"):
-        answer = server.request(
-            "POST",
-            "/api/v1/keys",
-            json.dumps({"role": role, "name": f"test {role}"}).encode(),
-            key=keys["admin"],
-            headers={"Content-Type": "application/json"},
-        )
-        assert answer.status == 201, answer.body
-        keys[role] = answer.json()["key"]
+    keys = role_keys(server, ("read", "ingest", "maintenance"))
     engine = make_engine(server.env["SCALEWATCH_DATABASE_URL"])
     return Fleet(server, keys, kind, make_sessionmaker(engine))
 

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import time
 import uuid
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -204,6 +204,25 @@ class Server:
             key=key,
             headers={"Content-Type": content_type, **(headers or {})},
         )
+
+
+def role_keys(server: Server, roles: Sequence[str], label: str = "test") -> dict[str, str]:
+    """An ``admin`` key made with ``scalewatch keys create`` and, made with it over the API,
+    one key per role of ``roles``: the keys by role."""
+    created = scalewatch("keys", "create", "--role", "admin", env=server.env)
+    assert created.returncode == 0, created.stderr
+    keys = {"admin": created.stdout.strip()}
+    for role in roles:
+        answer = server.request(
+            "POST",
+            "/api/v1/keys",
+            json.dumps({"role": role, "name": f"{label} {role}"}).encode(),
+            key=keys["admin"],
+            headers={"Content-Type": "application/json"},
+        )
+        assert answer.status == 201, answer.body
+        keys[role] = answer.json()["key"]
+    return keys
 
 
 def multipart(

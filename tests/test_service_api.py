@@ -26,6 +26,7 @@ from tests.service_helpers import (
     Server,
     database_for,
     multipart,
+    role_keys,
     scalewatch,
     station_mcap,
     station_pass,
@@ -88,19 +89,7 @@ def service(
         },
     )
     server.start()
-    created = scalewatch("keys", "create", "--role", "admin", env=server.env)
-    assert created.returncode == 0, created.stderr
-    keys = {"admin": created.stdout.strip()}
-    for role in ("read", "ingest", "maintenance"):
-        answer = server.request(
-            "POST",
-            "/api/v1/keys",
-            json.dumps({"role": role, "name": f"test {role}"}).encode(),
-            key=keys["admin"],
-            headers={"Content-Type": "application/json"},
-        )
-        assert answer.status == 201, answer.body
-        keys[role] = answer.json()["key"]
+    keys = role_keys(server, ("read", "ingest", "maintenance"))
     yield Service(server, keys, request.param)
     server.stop()
 

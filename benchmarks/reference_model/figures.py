@@ -83,14 +83,7 @@ def missed_exceedances(
     wheels: Sequence[Wheel], limits: Mapping[str, float] | None = None
 ) -> list[Wheel]:
     """Wheels above their limit reported ``ok`` although a strike was seen."""
-    lim = dict(limits or DEFAULT_LIMITS)
-    return [
-        w
-        for w in wheels
-        if w.true_height > lim.get(str(w.truth.get("vehicle_type") or "freight"), 0.5)
-        and w.row["level"] == "ok"
-        and struck(w)
-    ]
+    return [w for w in silent_exceedances(wheels, limits) if struck(w)]
 
 
 def silent_exceedances(

@@ -31,6 +31,7 @@ from tests.service_helpers import (
     Server,
     database_for,
     multipart,
+    role_keys,
     scalewatch,
     station_mcap,
     unique_station,
@@ -140,19 +141,7 @@ def service(
     )
     server.start()
     try:
-        created = scalewatch("keys", "create", "--role", "admin", env=server.env)
-        assert created.returncode == 0, created.stderr
-        keys = {"admin": created.stdout.strip()}
-        for role in ("read", "ingest"):
-            answer = server.request(
-                "POST",
-                "/api/v1/keys",
-                json.dumps({"role": role, "name": f"security {role}"}).encode(),
-                key=keys["admin"],
-                headers={"Content-Type": "application/json"},
-            )
-            assert answer.status == 201, answer.body
-            keys[role] = answer.json()["key"]
+        keys = role_keys(server, ("read", "ingest"), "security")
         svc = Service(server, keys, request.param)
         _warm_up(svc)
         yield svc

@@ -175,6 +175,13 @@ def _register(fleet: Fleet, url: str) -> Any:
     return fleet.post("/api/v1/webhooks", {"url": url, "description": "security"}, role="admin")
 
 
+def _registered(fleet: Fleet, url: str) -> int:
+    """The id of a webhook to ``url``, registered (201)."""
+    created = _register(fleet, url)
+    assert created.status == 201, created.body
+    return int(created.json()["id"])
+
+
 def _hooks(fleet: Fleet) -> list[dict[str, Any]]:
     answer = fleet.get("/api/v1/webhooks", role="admin")
     assert answer.status == 200, answer.body
@@ -247,9 +254,7 @@ def test_an_allow_listed_loopback_receiver_is_refused_by_the_strict_default(
 def test_a_deleted_webhook_gets_none_of_its_pending_deliveries(guarded: Fleet) -> None:
     receiver = Receiver(RECEIVERS[0])
     try:
-        created = _register(guarded, receiver.url)
-        assert created.status == 201, created.body
-        hook = created.json()["id"]
+        hook = _registered(guarded, receiver.url)
         _alarm(guarded)  # queued for it, not yet sent
         _delete(guarded, hook)
         delivery = _deliver(guarded, hook)
@@ -264,9 +269,7 @@ def test_a_redirect_is_not_followed(guarded: Fleet) -> None:
     second = Receiver(RECEIVERS[1])
     first = Receiver(RECEIVERS[0], 302, location=second.url)
     try:
-        created = _register(guarded, first.url)
-        assert created.status == 201, created.body
-        hook = created.json()["id"]
+        hook = _registered(guarded, first.url)
         _alarm(guarded)
         delivery = _deliver(guarded, hook)
         assert delivery["status"] == "failed" and delivery["attempts"] == 2
@@ -285,9 +288,7 @@ def test_a_target_refused_at_delivery_time_is_not_sent(guarded: Fleet) -> None:
     delivery is not sent, and fails at once with the reason."""
     receiver = Receiver(RECEIVERS[0])
     try:
-        created = _register(guarded, receiver.url)
-        assert created.status == 201, created.body
-        hook = created.json()["id"]
+        hook = _registered(guarded, receiver.url)
         _alarm(guarded)
         delivery = _deliver(guarded, hook, webhook_allow=RECEIVERS[1])
         assert (delivery["status"], delivery["attempts"]) == ("failed", 1)
@@ -302,9 +303,7 @@ def test_a_target_refused_at_delivery_time_is_not_sent(guarded: Fleet) -> None:
 def test_an_allowed_target_gets_its_delivery(guarded: Fleet) -> None:
     receiver = Receiver(RECEIVERS[0])
     try:
-        created = _register(guarded, receiver.url)
-        assert created.status == 201, created.body
-        hook = created.json()["id"]
+        hook = _registered(guarded, receiver.url)
         _alarm(guarded)
         delivery = _deliver(guarded, hook)
         assert delivery["status"] == "delivered", delivery
