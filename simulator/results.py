@@ -12,7 +12,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,8 +21,9 @@ from simulator.model import MASS_NAMES, ROTATION, wheel_dofs
 from simulator.params import Case, VehicleParams
 
 if TYPE_CHECKING:
-    from simulator.contact import ContactState
-    from simulator.solver import Simulation
+    from simulator.contact import ContactState, LineContact
+    from simulator.model import SystemModel
+    from simulator.params import WheelSpec
 
 FloatArray = NDArray[np.float64]
 FORMAT = "scalewatch-simulation"
@@ -290,10 +291,35 @@ class Result:
         return cls(arrays=arrays, peaks=peaks, metadata=meta)
 
 
+class _RecordedWheel(Protocol):
+    @property
+    def spec(self) -> WheelSpec: ...
+
+
+class Recordable(Protocol):
+    """What :class:`ResultRecorder` reads of the run it records: a
+    :class:`simulator.solver.Simulation` (or the fast path's), named by its shape so that this
+    module, which the solver imports, does not import the solver."""
+
+    @property
+    def case(self) -> Case: ...
+
+    @property
+    def model(self) -> SystemModel: ...
+
+    @property
+    def wheels(self) -> Sequence[_RecordedWheel]: ...
+
+    @property
+    def contact(self) -> LineContact: ...
+
+    def wheel_x(self, t: float, wheel: int = 0) -> float: ...
+
+
 class ResultRecorder:
     """Decimated time series plus exact running peaks, filled during the time loop."""
 
-    def __init__(self, sim: Simulation, n_steps: int) -> None:
+    def __init__(self, sim: Recordable, n_steps: int) -> None:
         sol = sim.case.solver
         self.sim = sim
         self.every = 1 if sol.output_rate is None else max(1, round(1 / (sol.output_rate * sol.dt)))

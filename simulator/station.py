@@ -22,523 +22,80 @@ How (docs/station.md, "Method"):
 - Bogie runs go to a process pool.
 
 The simulator is called in one place only: :func:`run_case`.
+
+The train and its kinematics are in simulator.station_train, the track models of the rails in
+simulator.station_track, the bogie runs in simulator.station_runs; this module puts the runs
+together into the pass (and its sensors and truth), and re-exports their public names.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
-from simulator.params import (
-    AxleParams,
-    BogieFrame,
-    Case,
-    ContactParams,
-    Defect,
-    DippedWeld,
-    FlatDefect,
-    Roughness,
-    ScaleDefect,
-    SolverParams,
-    SupportChange,
-    TrackParams,
-    VehicleParams,
-    WheelParams,
+from simulator.scenario import Scenario, StationSpec, flat_depth_m
+from simulator.station_runs import (
+    BogieJob,
+    BogieRun,
+    coupled_groups,
+    plan_jobs,
+    prepare_tracks,
+    run_case,
+    run_jobs,
 )
-from simulator.results import Result
-from simulator.scenario import (
-    VEHICLE_TYPES,
-    DefectSpec,
-    Scenario,
-    StationSpec,
-    flat_depth_m,
+from simulator.station_track import (
+    END_MARGIN_BAYS,
+    RAILS,
+    ROUGHNESS_LEVELS,
+    RailTrack,
+    build_rail_track,
+    influence_lines,
+    quasi_static,
 )
+from simulator.station_train import (
+    Kinematics,
+    TrainLayout,
+    TrainWheel,
+    layout_train,
+    rail_of,
+)
+
+__all__ = [
+    "END_MARGIN_BAYS",
+    "RAILS",
+    "RAMP_FRACTION",
+    "ROUGHNESS_LEVELS",
+    "BogieJob",
+    "BogieRun",
+    "Channel",
+    "Kinematics",
+    "RailTrack",
+    "StationResult",
+    "TrainLayout",
+    "TrainWheel",
+    "apply_sensors",
+    "build_rail_track",
+    "coupled_groups",
+    "influence_lines",
+    "layout_train",
+    "plan_jobs",
+    "prepare_tracks",
+    "quasi_static",
+    "rail_of",
+    "run_case",
+    "run_jobs",
+    "station_position",
+    "synthesise",
+]
 
 FloatArray = NDArray[np.float64]
-RAILS = ("left", "right")
-END_MARGIN_BAYS = 6  # sleepers of model track beyond the farthest wheel (the solver needs 5)
 RAMP_FRACTION = 0.5  # of the margin: length of the blend from quasi-static to dynamic
-ROUGHNESS_LEVELS = {"low": 4.032e-7, "high": 1.080e-6}
-
-
-def run_case(case: Case, sensor_sleepers: Sequence[int] | None = None) -> Result:
-    """Run one case: the only place the station calls the simulator — the fast path, which
-    tests/test_fast_path.py validates against the full model (coupled bogies included).
-    ``sensor_sleepers`` (model sleeper numbers from 1): record only those pads (the others
-    come out as 0)."""
-    from simulator.fast import simulate
-
-    return simulate(case, record_sleepers=sensor_sleepers)
-
-
-# --- the train -------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class TrainWheel:
-    """One wheel of the train, in both frames, with its defect."""
-
-    vehicle: int  # 1 = first to pass
-    vehicle_type: str
-    axle: int  # 1…n from the vehicle's A end
-    side: str  # vehicle frame, looking towards the A end
-    rail: str  # track frame, looking towards increasing position
-    behind_m: float  # distance behind the train's leading axle, along the travel
-    radius_m: float
-    load_n: float
-    bogie: int  # index of its bogie in the train
-    defect: DefectSpec | None
-    angle_rad: float  # defect centre's angle from the contact point at the first sample
-
-
-@dataclass(frozen=True)
-class TrainLayout:
-    wheels: tuple[TrainWheel, ...]
-    consist: tuple[dict[str, Any], ...]
-    n_bogies: int
-    length_m: float  # leading to last axle
-
-
-def rail_of(side: str, orientation: str, direction: str) -> str:
-    """Track rail of a wheel side: looking along the travel, A-end-leading keeps the vehicle's
-    sides; travelling towards decreasing position swaps the track's."""
-    same = (orientation == "a_end_leading") == (direction == "increasing")
-    return side if same else ("right" if side == "left" else "left")
-
-
-def layout_train(scenario: Scenario, rng: np.random.Generator) -> TrainLayout:
-    """Every wheel of the scenario's train: position, rail, load, radius, defect."""
-    train = scenario.expanded_train()
-    direction = scenario.station.direction
-    wheels: list[TrainWheel] = []
-    consist: list[dict[str, Any]] = []
-    front = 0.0  # distance of the current vehicle's leading coupler behind the train's first
-    first_axle: float | None = None
-    n_vehicle = 0
-    n_bogie = 0
-    for spec in train.vehicles:
-        kind = VEHICLE_TYPES[spec.type]
-        for copy in range(spec.count):
-            n_vehicle += 1
-            positions = kind.axle_positions()  # behind the A end
-            if spec.orientation == "b_end_leading":
-                positions = [kind.length_m - p for p in positions]
-            load = spec.wheel_load_n()
-            radius = spec.wheel_radius_m or kind.wheel_radius_m
-            defects = {(d.axle, d.side): d for d in spec.defects}
-            ratio = spec.left_right_load_ratio
-            side_load = {"left": 2 * load * ratio / (1 + ratio), "right": 2 * load / (1 + ratio)}
-            vid = spec.vehicle_id if spec.count == 1 else None
-            consist.append(
-                {
-                    "vehicle_id": vid or f"{spec.type[:3].upper()}{n_vehicle:03d}",
-                    "vehicle_type": spec.type,
-                    "orientation": spec.orientation,
-                    "axles": kind.n_axles,
-                }
-            )
-            for axle, pos in enumerate(positions, start=1):
-                behind = front + pos
-                if first_axle is None or behind < first_axle:
-                    first_axle = behind if first_axle is None else min(first_axle, behind)
-                bogie = n_bogie + (axle - 1) // kind.axles_per_bogie
-                for side in ("left", "right"):
-                    d = defects.get((axle, side))
-                    angle = 0.0
-                    if d is not None:
-                        deg = d.angle_deg if d.angle_deg is not None else rng.uniform(0, 360)
-                        angle = math.radians(deg)
-                    wheels.append(
-                        TrainWheel(
-                            vehicle=n_vehicle,
-                            vehicle_type=spec.type,
-                            axle=axle,
-                            side=side,
-                            rail=rail_of(side, spec.orientation, direction),
-                            behind_m=behind,
-                            radius_m=radius,
-                            load_n=side_load[side],
-                            bogie=bogie,
-                            defect=d,
-                            angle_rad=angle,
-                        )
-                    )
-            n_bogie += 2
-            front += kind.length_m
-            del copy
-    assert first_axle is not None
-    shifted = tuple(
-        TrainWheel(**{**w.__dict__, "behind_m": w.behind_m - first_axle}) for w in wheels
-    )
-    length = max(w.behind_m for w in shifted)
-    return TrainLayout(shifted, tuple(consist), n_bogie, length)
-
-
-# --- kinematics ------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Kinematics:
-    """Travel coordinate u of the leading axle (0 at the first sensor met): u0 + v0·t + a·t²/2."""
-
-    u0: float
-    v0: float
-    a: float
-
-    def position(self, t: FloatArray | float) -> Any:
-        return self.u0 + self.v0 * t + 0.5 * self.a * np.square(t)
-
-    def speed(self, t: float) -> float:
-        return self.v0 + self.a * t
-
-    def time_at(self, u: float) -> float:
-        """Time at which the leading axle is at u (the first time, forwards)."""
-        du = u - self.u0
-        if abs(self.a) < 1e-12:
-            return du / self.v0
-        disc = self.v0**2 + 2 * self.a * du
-        if disc <= 0:
-            raise ValueError(
-                "speed: the train stops before it has passed the station (raise speed_kmh or "
-                "the acceleration)"
-            )
-        return (-self.v0 + math.sqrt(disc)) / self.a
-
-
-# --- track models ----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RailTrack:
-    """The model of one rail: the track, where the zone lies on it, its influence lines."""
-
-    rail: str
-    track: TrackParams
-    first_sensor_x: float  # model position of the first sensor the train meets
-    sensor_model_sleepers: tuple[int, ...]  # model sleeper of each station sleeper 1…K
-    influence_x: FloatArray
-    influence: FloatArray  # (n_x, K): static pad force per newton at the station sleepers
-
-
-def _station_to_model(station: StationSpec, first_sensor_x: float, p: float) -> float:
-    """Model position of station track position p (station sleeper 1 at p = 0)."""
-    if station.direction == "increasing":
-        return first_sensor_x + p
-    return first_sensor_x + station.zone_length_m - p
-
-
-_INFLUENCE: dict[tuple[str, tuple[int, ...]], tuple[FloatArray, FloatArray]] = {}
-
-
-def build_rail_track(scenario: Scenario, rail: str, longest_bogie_m: float, seed: int) -> RailTrack:
-    station = scenario.station
-    l_sl = station.sleeper_spacing_m
-    margin = scenario.numerics.margin_bays * l_sl
-    reach = margin + longest_bogie_m  # how far a wheel goes beyond the zone
-    before = math.ceil(reach / l_sl) + END_MARGIN_BAYS
-    m1 = before + 1  # model sleeper of the first sensor met
-    k = station.sleepers
-    n_sleepers = m1 + (k - 1) + before
-    first_x = (m1 - 1) * l_sl
-
-    def model_sleeper(s: int) -> int:
-        return m1 + (s - 1) if station.direction == "increasing" else m1 + (k - s)
-
-    cond = station.track
-    changes = tuple(
-        SupportChange(sleeper=model_sleeper(v.sleeper), ballast_factor=v.ballast_factor)
-        for v in cond.voided_sleepers
-        if v.rail in (rail, "both")
-    )
-    welds = tuple(
-        DippedWeld(
-            position=_station_to_model(station, first_x, w.position_m),
-            depth=w.depth_mm * 1e-3,
-            length=w.length_m,
-        )
-        for w in cond.dipped_welds
-        if w.rail in (rail, "both")
-    )
-    roughness = None
-    if cond.roughness is not None:
-        r = cond.roughness
-        base = seed if r.seed is None else r.seed
-        roughness = Roughness(
-            a_v=ROUGHNESS_LEVELS[r.level],
-            wavelength_min=r.wavelength_min_m,
-            wavelength_max=r.wavelength_max_m,
-            seed=2 * base + (0 if rail == "left" else 1),
-        )
-    track = TrackParams(
-        n_sleepers=n_sleepers,
-        l_sl=l_sl,
-        support_changes=changes,
-        dipped_welds=welds,
-        roughness=roughness,
-        rail_profile_step=1e-3,
-    )
-    sleepers = tuple(model_sleeper(s) for s in range(1, k + 1))
-    # the rail's surface does not change its static response: both rails of a station
-    # without a voided sleeper share one solve
-    key = (track.model_dump_json(exclude={"roughness", "dipped_welds", "rail_bending"}), sleepers)
-    if key not in _INFLUENCE:
-        _INFLUENCE.clear()
-        _INFLUENCE[key] = influence_lines(track, sleepers)
-    xs, infl = _INFLUENCE[key]
-    return RailTrack(rail, track, first_x, sleepers, xs, infl)
-
-
-def influence_lines(
-    track: TrackParams, sleepers: Sequence[int], step: float = 0.01
-) -> tuple[FloatArray, FloatArray]:
-    """Static pad force at ``sleepers`` per newton of a point load on the rail at x.
-
-    The track model of the simulator (pads, sleepers, roadbed, support changes) solved for a
-    unit point load at every ``step`` [m] along the rail.
-    """
-    from simulator.model import VEHICLE_DOFS
-    from simulator.solver import Simulation
-
-    probe = Case(
-        speed=10.0,
-        wheel_start=track.length / 2,
-        track=track.model_copy(update={"dipped_welds": (), "roughness": None}),
-        solver=SolverParams(duration=1e-3),
-    )
-    sim = Simulation.build(probe)
-    model = sim.model
-    n = model.n_dofs
-    keep = np.arange(VEHICLE_DOFS, n)
-    lu = spla.splu(model.stiffness[keep][:, keep].tocsc())
-    xs = np.arange(0.0, track.length - 1e-9, step)
-    rhs = np.zeros((len(keep), len(xs)))
-    for j, x in enumerate(xs):
-        dofs, forces = sim.contact.rail_point_load(float(x), 1.0)
-        rhs[dofs - VEHICLE_DOFS, j] += forces
-    q = np.zeros((len(xs), n))
-    q[:, keep] = lu.solve(rhs).T
-    pads = model.pad_forces(q, np.zeros_like(q))
-    return xs, pads[:, [s - 1 for s in sleepers]]
-
-
-def quasi_static(rail_track: RailTrack, x: FloatArray) -> FloatArray:
-    """Static pad forces (len(x), K) per newton for loads at model positions x (0 off track)."""
-    xs, infl = rail_track.influence_x, rail_track.influence
-    out = np.empty((len(x), infl.shape[1]))
-    for j in range(infl.shape[1]):
-        out[:, j] = np.interp(x, xs, infl[:, j], left=0.0, right=0.0)
-    return out
-
-
-# --- bogie runs ------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class BogieJob:
-    """One bogie on one rail: its case and where its samples go."""
-
-    rail: str
-    bogies: tuple[int, ...]  # the coupled bogies of this run
-    wheels: tuple[int, ...]  # indices into TrainLayout.wheels, leading first
-    case: Case
-    first_sample: int  # global sample index of the run's t = 0
-    speed: float
-    start_u: float  # travel coordinate of the leading wheel at the run's t = 0
-
-
-@dataclass(frozen=True)
-class BogieRun:
-    job: BogieJob
-    pads: FloatArray  # (n, K) at the station sleepers
-    normal_force: FloatArray  # (n, wheels)
-    wall_s: float
-    cpu_s: float = 0.0  # CPU time of the worker for this run (the machine may be shared)
-
-
-def _defect(w: TrainWheel, rolled: float) -> tuple[Defect, ...]:
-    d = w.defect
-    if d is None:
-        return ()
-    angle = (w.angle_rad - rolled / w.radius_m) % (2 * math.pi)
-    if d.type == "scale":
-        assert d.height_mm is not None
-        return (ScaleDefect(height=d.height_mm * 1e-3, length=d.length_mm * 1e-3, angle=angle),)
-    return (FlatDefect(length=d.length_mm * 1e-3, shape=d.shape, angle=angle),)
-
-
-def coupled_groups(train: TrainLayout, couple_gap_m: float) -> list[list[int]]:
-    """Bogies that run together: neighbours whose nearest axles are closer than the gap.
-
-    Bogies of adjacent vehicles (3.4 m apart for freight wagons) interact through the rail
-    beyond what superposition allows; bogies farther apart (6.8 m within a freight wagon) add
-    up on the sensors (docs/station.md, "Superposition").
-    """
-    spans = []
-    for b in range(train.n_bogies):
-        behind = [w.behind_m for w in train.wheels if w.bogie == b]
-        spans.append((min(behind), max(behind), b))
-    spans.sort()
-    groups: list[list[int]] = []
-    last_end = -math.inf
-    for lo, hi, b in spans:
-        if groups and lo - last_end < couple_gap_m:
-            groups[-1].append(b)
-        else:
-            groups.append([b])
-        last_end = max(last_end, hi)
-    return groups
-
-
-def plan_jobs(
-    scenario: Scenario,
-    train: TrainLayout,
-    kin: Kinematics,
-    tracks: dict[str, RailTrack],
-    n_samples: int,
-) -> list[BogieJob]:
-    """One job per group of coupled bogies and rail: its case, speed and first sample."""
-    station, num = scenario.station, scenario.numerics
-    fs = station.sample_rate_hz
-    every = max(1, round(1 / (fs * num.dt_s)))
-    dt = 1 / (fs * every)
-    margin = num.margin_bays * station.sleeper_spacing_m
-    zone = station.zone_length_m
-    jobs = []
-    for group in coupled_groups(train, num.couple_gap_m):
-        for rail in RAILS:
-            rt = tracks[rail]
-            idx = sorted(
-                (i for i, w in enumerate(train.wheels) if w.bogie in group and w.rail == rail),
-                key=lambda i: train.wheels[i].behind_m,
-            )
-            if not idx:
-                continue
-            ws = [train.wheels[i] for i in idx]
-            b0, b1 = ws[0].behind_m, ws[-1].behind_m
-            base = b1 - b0
-            t_c = kin.time_at(0.5 * zone + 0.5 * (b0 + b1))
-            speed = kin.speed(t_c)
-            lead_at_tc = 0.5 * zone + 0.5 * base
-            k0 = round((t_c - (lead_at_tc + margin) / speed) * fs)
-            start_u = lead_at_tc + speed * (k0 / fs - t_c)
-            n_out = math.ceil((zone + 2 * margin + base) / speed * fs)
-            n_out = min(n_out, n_samples - 1 - k0)
-            if n_out <= 10:
-                continue
-            wheels = []
-            for w in ws:
-                u_w0 = kin.u0 - w.behind_m  # at the first sample
-                u_ws = start_u - (w.behind_m - b0)
-                wheels.append(WheelParams(r_w=w.radius_m, defects=_defect(w, u_ws - u_w0)))
-            vehicles = [VehicleParams(static_wheel_load=w.load_n) for w in ws]
-            frames = []
-            for b in group:
-                pair = [j for j, w in enumerate(ws) if w.bogie == b]
-                if len(pair) == 2:
-                    frames.append(BogieFrame(wheels=(pair[0], pair[1])))
-            case = Case(
-                speed=speed,
-                wheel_start=rt.first_sensor_x + start_u,
-                vehicle=vehicles[0],
-                wheel=wheels[0],
-                track=rt.track,
-                contact=ContactParams(
-                    n_elements_min=num.contact_elements,
-                    element_length_max=num.element_length_max_mm * 1e-3,
-                    round_tread_merge=num.round_tread_merge,
-                ),
-                axles=tuple(
-                    AxleParams(offset=w.behind_m - b0, wheel=wp, vehicle=vp)
-                    for w, wp, vp in zip(ws[1:], wheels[1:], vehicles[1:], strict=True)
-                ),
-                bogies=tuple(frames),
-                solver=SolverParams(
-                    dt=dt, duration=n_out / fs, output_rate=fs, pressure_rate=fs / 100
-                ),
-            )
-            jobs.append(BogieJob(rail, tuple(group), tuple(idx), case, k0, speed, start_u))
-    return jobs
-
-
-def prepare_tracks(jobs: Sequence[BogieJob]) -> int:
-    """Build (or load) every job's modal track once, here, before any worker starts.
-
-    The fast path reads the track's modal decomposition from the disk cache
-    (:meth:`simulator.reduced_track.ModalTrack.cached`); on a cold cache each worker would
-    otherwise compute the same decomposition at the same time (about a minute of CPU for the
-    station's 56-sleeper track). Importing :mod:`simulator.fast` here also spares each forked
-    worker the import. Returns the number of distinct tracks.
-    """
-    from simulator.fast import DEFAULT_CUTOFF_HZ, refusal
-    from simulator.reduced_track import ModalTrack, modal_key
-
-    seen: set[str] = set()
-    for job in jobs:
-        if refusal(job.case) is not None:
-            continue
-        key = modal_key(job.case.track, DEFAULT_CUTOFF_HZ)
-        if key not in seen:
-            seen.add(key)
-            ModalTrack.cached(job.case.track, DEFAULT_CUTOFF_HZ)
-    return len(seen)
-
-
-def run_jobs(
-    jobs: Sequence[BogieJob],
-    sleepers: dict[str, tuple[int, ...]],
-    workers: int | None,
-    progress: Callable[[int, int], None] | None = None,
-) -> list[BogieRun]:
-    """Run every bogie job, in a process pool when ``workers`` > 1."""
-    n = workers or os.cpu_count() or 1
-    n = max(1, min(n, len(jobs)))
-    tasks = [(job, sleepers[job.rail]) for job in jobs]
-    order = sorted(range(len(tasks)), key=lambda i: -_cost(jobs[i]))
-    runs: list[BogieRun | None] = [None] * len(jobs)
-    done = 0
-    prepare_tracks(jobs)
-    if n == 1:
-        for i in order:
-            runs[i] = _run_task(tasks[i])
-            done += 1
-            if progress:
-                progress(done, len(jobs))
-    else:
-        import multiprocessing as mp
-
-        with mp.get_context("fork").Pool(n) as pool:
-            for i, run in pool.imap_unordered(_run_indexed, [(i, tasks[i]) for i in order]):
-                runs[i] = run
-                done += 1
-                if progress:
-                    progress(done, len(jobs))
-    return [r for r in runs if r is not None]
-
-
-def _cost(job: BogieJob) -> float:
-    return job.case.solver.duration * job.case.n_wheels
-
-
-def _run_task(task: tuple[BogieJob, tuple[int, ...]]) -> BogieRun:
-    job, sleepers = task
-    started, cpu = time.perf_counter(), time.process_time()
-    result = run_case(job.case, sleepers)
-    pads = result.arrays["pad_force"][:, [s - 1 for s in sleepers]]
-    fn = result.arrays["normal_force_wheels"]
-    return BogieRun(job, pads, fn, time.perf_counter() - started, time.process_time() - cpu)
-
-
-def _run_indexed(item: tuple[int, tuple[BogieJob, tuple[int, ...]]]) -> tuple[int, BogieRun]:
-    i, task = item
-    return i, _run_task(task)
 
 
 # --- the result ------------------------------------------------------------------------------
