@@ -188,8 +188,8 @@ def bench(kind: str, url: str, duration_s: float, concurrency: int, workers: int
 
     from benchmarks.bench_recording import synthetic_pass
     from detector.recording import write_pass
-    from service.db import make_engine, make_sessionmaker
-    from service.models import Job
+    from service.store.db import make_engine, make_sessionmaker
+    from service.store.models import Job
     from tests.fleet_helpers import take, wheel
     from tests.service_helpers import Server, scalewatch, station_mcap
 
@@ -234,7 +234,7 @@ def bench(kind: str, url: str, duration_s: float, concurrency: int, workers: int
                     for a in range(60)
                     for s in ("left", "right")
                 ]
-                from service import jobs
+                from service.pipeline import jobs
 
                 jobs.complete(sessions, take(sessions, accepted["job_id"]), rows, 0.0)
                 how = "assessment rows stored by the worker's path (no assessor yet)"

@@ -38,9 +38,9 @@ sys.path.insert(0, str(ROOT))
 
 from sqlalchemy import insert, select  # noqa: E402
 
-from service.db import make_engine, make_sessionmaker  # noqa: E402
-from service.migrate import upgrade  # noqa: E402
-from service.models import (  # noqa: E402
+from service.store.db import make_engine, make_sessionmaker  # noqa: E402
+from service.store.migrate import upgrade  # noqa: E402
+from service.store.models import (  # noqa: E402
     Alarm,
     Assessment,
     Job,
@@ -50,8 +50,9 @@ from service.models import (  # noqa: E402
     Vehicle,
     Wheel,
 )
+from tests.browser import chromium_path  # noqa: E402
 from tests.service_helpers import Server, scalewatch  # noqa: E402
-from tests.test_dashboard import chromium_path, signature  # noqa: E402
+from tests.test_dashboard import signature  # noqa: E402
 
 AXLES = 4
 SIDES = ("left", "right")

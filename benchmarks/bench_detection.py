@@ -35,7 +35,7 @@ import numpy as np
 from detector import analyse
 from detector.passes import Pass
 from detector.recording import read_pass, write_pass
-from service.synth_cli import to_pass
+from service.cli.synth import to_pass
 from simulator.scenario import Scenario, parse_scenario
 from simulator.station import synthesise
 

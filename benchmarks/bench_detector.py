@@ -194,7 +194,7 @@ train with defects (a real train seldom has one wheel in ten defective: a heavy 
 def sixty_axle_dynamic(out: Path) -> Path:
     """The dynamic 60-axle pass with defects, synthesised once into ``out``."""
     from detector.recording import write_pass
-    from service.synth_cli import to_pass
+    from service.cli.synth import to_pass
     from simulator.scenario import parse_scenario
     from simulator.station import synthesise
 
@@ -210,7 +210,8 @@ def sixty_axle_dynamic(out: Path) -> Path:
 
 
 def _perturbed_track(factor: float) -> Any:
-    """simulator.station.TrackParams with the stiffnesses and dampings scaled by ``factor``."""
+    """simulator.station_track.TrackParams (what the station builds each rail's track with) with the
+    stiffnesses and dampings scaled by ``factor``."""
     from simulator.params import TrackParams
 
     defaults = TrackParams()
@@ -230,13 +231,14 @@ def synthesise_set(
     calibration set) into ``out`` (reused when there); returns the passes, the synthesis wall
     time, and the number of seeds skipped."""
     import simulator.station as station
+    import simulator.station_track as station_track
     from detector.recording import write_pass
-    from service.synth_cli import to_pass
+    from service.cli.synth import to_pass
     from simulator.scenario import parse_scenario
 
     out.mkdir(parents=True, exist_ok=True)
     made, wall, skipped = [], 0.0, 0
-    original = station.TrackParams
+    original = station_track.TrackParams
     scenarios = (
         test_set_scenarios(n, CALIBRATION_SEED, "calibration-set")
         if calibration
@@ -246,7 +248,7 @@ def synthesise_set(
         path = out / f"{data['name']}.mcap"
         if not path.exists():
             scenario = parse_scenario(data, data["name"])
-            station.TrackParams = _perturbed_track(factor)  # type: ignore[misc]
+            station_track.TrackParams = _perturbed_track(factor)  # type: ignore[misc]
             t0 = time.perf_counter()
             try:
                 result = station.synthesise(scenario)
@@ -255,7 +257,7 @@ def synthesise_set(
                 print(f"  {data['name']}: skipped ({type(exc).__name__}: {exc})")
                 continue
             finally:
-                station.TrackParams = original  # type: ignore[misc]
+                station_track.TrackParams = original  # type: ignore[misc]
             wall += time.perf_counter() - t0
             write_pass(to_pass(result), path)
             truth = result.truth() | {"track_factor": factor}

@@ -191,7 +191,7 @@ def _scratch_database(admin_url: str) -> Iterator[str]:
     from sqlalchemy import text
     from sqlalchemy.engine import make_url
 
-    from service.db import make_engine
+    from service.store.db import make_engine
 
     admin = make_engine(admin_url, isolation_level="AUTOCOMMIT")
     name = f"bench_security_{uuid.uuid4().hex[:12]}"

@@ -1,18 +1,18 @@
 """Alembic environment: the same scripts for SQLite and PostgreSQL.
 
 Batch mode (``render_as_batch``) lets SQLite alter tables; the constraint naming convention of
-``service.db.Base.metadata`` gives every constraint a name both back ends agree on. The URL comes
-from the Alembic config (``sqlalchemy.url``, set by the service or a test) or, failing that, from
-the service settings (``SCALEWATCH_DATABASE_URL`` / ``SCALEWATCH_DATA_DIR``).
+``service.store.db.Base.metadata`` gives every constraint a name both back ends agree on. The URL
+comes from the Alembic config (``sqlalchemy.url``, set by the service or a test) or, failing that,
+from the service settings (``SCALEWATCH_DATABASE_URL`` / ``SCALEWATCH_DATA_DIR``).
 """
 
 from __future__ import annotations
 
 from alembic import context
 
-import service.models  # noqa: F401  (registers the tables on Base.metadata)
-from service.db import Base, make_engine
+import service.store.models  # noqa: F401  (registers the tables on Base.metadata)
 from service.settings import Settings
+from service.store.db import Base, make_engine
 
 config = context.config
 target_metadata = Base.metadata

@@ -1,4 +1,3 @@
-"""The Scalewatch service: command line, settings, persistence (and, later, the REST API).
-
-It composes the simulator and the detector and owns all input and output.
+"""The Scalewatch service: the command line, HTTP API, job pipeline, fleet state and storage.
+May import detector and simulator; inside, cli → api → pipeline → fleet → … → store (pyproject).
 """

@@ -10,7 +10,7 @@ from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 if TYPE_CHECKING:
-    from service.webhook_targets import TargetPolicy
+    from service.integrations.webhook_targets import TargetPolicy
 
 
 class Settings(BaseSettings):
@@ -128,15 +128,15 @@ class Settings(BaseSettings):
     @field_validator("webhook_allow")
     @classmethod
     def _webhook_allow_parses(cls, value: str) -> str:
-        from service.webhook_targets import TargetPolicy
+        from service.integrations.webhook_targets import TargetPolicy
 
         TargetPolicy.parse(value)
         return value
 
     @property
     def webhook_policy(self) -> TargetPolicy:
-        """Where webhooks may be sent (:mod:`service.webhook_targets`)."""
-        from service.webhook_targets import TargetPolicy
+        """Where webhooks may be sent (:mod:`service.integrations.webhook_targets`)."""
+        from service.integrations.webhook_targets import TargetPolicy
 
         return TargetPolicy.parse(self.webhook_allow, allow_http=self.webhook_allow_http)
 

@@ -73,7 +73,7 @@ def postgres_database(postgres_server_url: str) -> Iterator[Callable[[], str]]:
     from sqlalchemy import text
     from sqlalchemy.engine import make_url
 
-    from service.db import make_engine
+    from service.store.db import make_engine
 
     admin = make_engine(postgres_server_url, isolation_level="AUTOCOMMIT")
     names: list[str] = []

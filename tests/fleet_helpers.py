@@ -1,8 +1,9 @@
 """Helpers of the maintenance and integrator tests: servers, uploads, and stored assessments.
 
-The assessments are stored through the service's own storage path (:func:`service.jobs.complete`,
-as the worker does), with rows in the shape of the assessor's contract (``assess_pass``): the
-service is tested, not an assessment. Everything else goes over real HTTP to ``scalewatch serve``.
+The assessments are stored through the service's own storage path
+(:func:`service.pipeline.jobs.complete`, as the worker does), with rows in the shape of the
+assessor's contract (``assess_pass``): the service is tested, not an assessment. Everything else
+goes over real HTTP to ``scalewatch serve``.
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from detector.records import Vehicle as ConsistVehicle
-from service import jobs
-from service.db import make_engine, make_sessionmaker, utcnow
-from service.models import ASSESSMENT_FIELDS, Job
+from service.pipeline import jobs
+from service.store.db import make_engine, make_sessionmaker, utcnow
+from service.store.models import ASSESSMENT_FIELDS, Job
 from tests.service_helpers import Response, Server, role_keys, station_pass
 from tests.test_recording import mcap_bytes
 

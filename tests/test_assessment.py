@@ -53,7 +53,7 @@ def _row(rows: list[dict[str, Any]], vehicle: int, axle: int, side: str) -> dict
 
 
 def test_fields_are_the_services() -> None:
-    from service.models import ASSESSMENT_FIELDS
+    from service.store.models import ASSESSMENT_FIELDS
 
     assert FIELDS == ASSESSMENT_FIELDS
     _, rows, _ = _assessed(str(ANALYSIS / "freight-scale-1.2mm"))
@@ -198,7 +198,7 @@ def test_assess_pass_refuses_a_bad_vehicle_type() -> None:
 def test_service_seam_assesses_with_the_library_named_in_the_environment(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from service import assessor
+    from service.pipeline import assessor
 
     monkeypatch.setenv("SCALEWATCH_LIBRARY", str(LIBRARY))
     rows = assessor.assess(read_pass(ANALYSIS / "freight-scale-1.2mm.mcap"))

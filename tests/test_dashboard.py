@@ -1,12 +1,12 @@
 """The dashboard end to end: a real ``scalewatch serve`` and Debian's Chromium under Playwright.
 
 The service runs as a subprocess on SQLite in a temporary data directory, its keys made with
-``scalewatch keys create``. Passes are uploaded over HTTP (through the dashboard's upload form
-where the test is about it); their assessments are stored through the worker's own storage path
-(:func:`service.jobs.complete`, as ``tests/fleet_helpers.py`` does), with rows in the shape of
-the assessor's contract, so that they control every field. The
-whole flow with the detector's assessor (a scaled wheel uploaded through the page, assessed by
-the embedded worker, alarmed, plotted) is
+``scalewatch keys create``. Passes are uploaded over HTTP (through the dashboard's upload form where
+the test is about it); their assessments are stored through the worker's own storage path
+(:func:`service.pipeline.jobs.complete`, as ``tests/fleet_helpers.py`` does), with rows in the shape
+of the assessor's contract, so that they control every field. The whole flow with the detector's
+assessor (a scaled wheel uploaded through the page, assessed by the embedded worker, alarmed,
+plotted) is
 :func:`test_scaled_wheel_assessed_by_the_worker_reaches_the_overview_and_the_wheel_view`.
 
 Chromium: ``/usr/bin/chromium`` (Debian's ``chromium``, installed by ``.ci/run``), or the one
@@ -32,8 +32,8 @@ import pytest
 from sqlalchemy.orm import Session, sessionmaker
 
 from detector.records import Vehicle as ConsistVehicle
-from service import jobs
-from service.db import make_engine, make_sessionmaker
+from service.pipeline import jobs
+from service.store.db import make_engine, make_sessionmaker
 from tests.browser import launched_chromium
 from tests.fleet_helpers import take, wheel
 from tests.service_helpers import ROOT, Response, Server, scalewatch, station_pass, wait_for

@@ -14,9 +14,9 @@ from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect, select, text
 
-import service.models  # noqa: F401  (the tables, on Base.metadata)
-from service.db import NAMING_CONVENTION, Base, make_engine
+import service.store.models  # noqa: F401  (the tables, on Base.metadata)
 from service.settings import Settings
+from service.store.db import NAMING_CONVENTION, Base, make_engine
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -92,8 +92,8 @@ def test_migrations_upgrade_downgrade_upgrade(database_url: str) -> None:
 
 
 def test_times_are_stored_and_read_back_in_utc(database_url: str) -> None:
-    import service.models as models
-    from service.db import make_sessionmaker
+    import service.store.models as models
+    from service.store.db import make_sessionmaker
 
     command.upgrade(_alembic(database_url), "head")
     engine = make_engine(database_url)

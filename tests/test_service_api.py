@@ -534,7 +534,7 @@ def test_openapi_documents_every_route_with_examples(service: Service) -> None:
 
 
 def test_report_cache_keys_on_the_state_and_stays_within_its_size() -> None:
-    from service.report import ReportCache, etag_matches, etag_of
+    from service.fleet.report import ReportCache, etag_matches, etag_of
 
     cache = ReportCache(max_bytes=400)
     entry = cache.put(1, ("consist", "json", False), ("state", 1), b"x" * 100, "application/json")

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from service.auth import hash_key
+from service.api.auth import hash_key
 from service.cli import make_parser
 from tests.service_helpers import scalewatch, service_env
 

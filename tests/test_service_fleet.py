@@ -257,7 +257,7 @@ def test_passes_of_the_same_wheel_stored_at_once_give_one_alarm(fleet: Fleet) ->
     barrier = threading.Barrier(n)
 
     def complete(i: int) -> bool:
-        from service import jobs
+        from service.pipeline import jobs
 
         rows = [wheel(1, s, "exceeds", 1.5 + i / 10, vehicle_id=vid) for s in ("left", "right")]
         barrier.wait()

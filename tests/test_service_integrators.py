@@ -28,8 +28,8 @@ import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
 from detector.recording import Pass, pass_to_json, read_pass, write_pass
-from service import jobs
-from service.webhooks import verify
+from service.integrations.webhooks import verify
+from service.pipeline import jobs
 from tests.fleet_helpers import Fleet, now, parse_csv, take, wheel
 from tests.service_helpers import ROOT, free_port, multipart, station_mcap, station_pass, wait_for
 from tests.test_recording import VendorFile
@@ -511,7 +511,7 @@ def test_metrics_count_an_upload_and_a_rejection(fleet: Fleet) -> None:
     assert ("scalewatch_webhook_failed_attempts_total", ()) in after
     assert fleet.server.get("/metrics").status == 401
     # leave nothing queued for the tests after this one
-    from service import jobs as job_queue
+    from service.pipeline import jobs as job_queue
     from tests.fleet_helpers import take
 
     job_queue.complete(fleet.sessions, take(fleet.sessions, _queued(fleet)), [], 0.2)
@@ -520,7 +520,7 @@ def test_metrics_count_an_upload_and_a_rejection(fleet: Fleet) -> None:
 def _queued(fleet: Fleet) -> int:
     from sqlalchemy import select
 
-    from service.models import Job
+    from service.store.models import Job
 
     with fleet.sessions() as session:
         found = session.scalar(select(Job.id).where(Job.status == "queued").order_by(Job.id))

@@ -1,9 +1,8 @@
 """The job queue on SQLite and PostgreSQL: claims, leases, crashes, idempotent completion.
 
-These tests drive :mod:`service.jobs` directly on a migrated database (a fresh one per test).
-The rows handed to ``complete`` are plain data in the shape of the assessor's contract (the
-queue stores them; it does not assess), so that storage idempotency is checked without the
-detector.
+These tests drive :mod:`service.pipeline.jobs` directly on a migrated database (a fresh one per
+test). The rows handed to ``complete`` are plain data in the shape of the assessor's contract (the
+queue stores them; it does not assess), so that storage idempotency is checked without the detector.
 """
 
 from __future__ import annotations
@@ -20,10 +19,10 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from service import jobs
-from service.db import make_engine, make_sessionmaker, utcnow
-from service.migrate import upgrade
-from service.models import ASSESSMENT_FIELDS, Assessment, Job, Pass, Station, Vehicle, Wheel
+from service.pipeline import jobs
+from service.store.db import make_engine, make_sessionmaker, utcnow
+from service.store.migrate import upgrade
+from service.store.models import ASSESSMENT_FIELDS, Assessment, Job, Pass, Station, Vehicle, Wheel
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

@@ -209,7 +209,7 @@ def test_serve_killed_mid_job_completes_it_after_restart(tmp_path: Path) -> None
 def test_serve_demo_ingests_the_demo_passes_once_and_they_are_assessed(tmp_path: Path) -> None:
     """``serve --demo`` on an empty data dir: the shipped passes go through the upload path and
     the embedded worker; each train has its scaled wheel at ``exceeds``. A restart adds none."""
-    from service.demo import demo_passes
+    from service.cli.demo import demo_passes
 
     server = Server(tmp_path / "data", "", args=("--demo",)).start()
     try:
@@ -242,7 +242,7 @@ def test_warm_up_loads_the_library_before_the_first_job() -> None:
     """A worker loads the detector, its library and the policy when it starts (assessor.warm_up),
     so that the first pass it takes costs no more than the next."""
     import detector.assessment as assessment
-    from service.assessor import warm_up
+    from service.pipeline.assessor import warm_up
 
     took = warm_up()
     assert took is not None and took >= 0.0
@@ -256,7 +256,7 @@ def test_warm_up_loads_the_library_before_the_first_job() -> None:
 def test_warm_up_of_a_missing_library_is_logged_not_fatal(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
-    from service.assessor import warm_up
+    from service.pipeline.assessor import warm_up
 
     monkeypatch.setenv("SCALEWATCH_LIBRARY", str(tmp_path / "no-such-library"))
     assert warm_up() is None

@@ -15,7 +15,7 @@ import pytest
 
 from detector.recording import read_pass, write_pass
 from service.cli import main
-from service.synth_cli import to_pass
+from service.cli.synth import to_pass
 from simulator.params import (
     AxleParams,
     BogieFrame,

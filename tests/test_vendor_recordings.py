@@ -31,7 +31,7 @@ from detector.recording import (
     read_pass,
     write_pass,
 )
-from service.synth_cli import to_pass
+from service.cli.synth import to_pass
 from simulator.scenario import parse_scenario
 from simulator.station import StationResult, synthesise
 from tests.test_recording import VendorFile, mcap_bytes, read_bytes

@@ -1,7 +1,7 @@
 """The FastAPI application: routers under ``/api/v1``, health at the root, the embedded worker.
 
 :func:`create_app` does not touch the schema: ``scalewatch serve`` migrates before it starts the
-server (service/serve_cli.py).
+server (service/cli/serve.py).
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ from service.api.routes import (
     vehicles,
     webhooks,
 )
-from service.db import make_engine, make_sessionmaker
-from service.metrics import Metrics
-from service.report import ReportCache, StateProbe
+from service.fleet.report import ReportCache, StateProbe
+from service.integrations.metrics import Metrics
+from service.pipeline.worker import WorkerThread
 from service.settings import Settings
-from service.worker import WorkerThread
+from service.store.db import make_engine, make_sessionmaker
 
 API_PREFIX = "/api/v1"
 

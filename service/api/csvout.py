@@ -2,7 +2,7 @@
 
 One row per alarm or per wheel; nested values (intervals, probability maps) are written as JSON
 in their cell, times in RFC 3339 (UTC, ``Z``), an absent value as an empty cell. A text that a
-spreadsheet would read as a formula is written with a leading ``'`` (:mod:`service.csv_cells`).
+spreadsheet would read as a formula is written with a leading ``'`` (:mod:`service.api.csv_cells`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any
 from fastapi import Request
 from fastapi.responses import Response
 
-from service.csv_cells import safe_cell
+from service.api.csv_cells import safe_cell
 
 CSV_TYPE = "text/csv"
 
@@ -33,7 +33,7 @@ def wants_csv(request: Request) -> bool:
 
 
 def cell(value: Any) -> str:
-    """One CSV cell, neutralised against formula injection (:func:`service.csv_cells.safe_cell`:
+    """One CSV cell, neutralised against formula injection (:func:`service.api.csv_cells.safe_cell`:
     a text beginning with ``=``, ``+``, ``-``, ``@``, tab or CR gets a leading ``'``; a plain
     number such as ``-1.5`` stays a number)."""
     if value is None:

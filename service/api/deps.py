@@ -19,10 +19,10 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session, sessionmaker
 
+from service.api.auth import find_key, hash_key, role_allows
 from service.api.redact import key_parameter
 from service.api.schemas import ErrorBody
-from service.auth import find_key, hash_key, role_allows
-from service.ingest import Principal
+from service.pipeline.ingest import Principal
 from service.settings import Settings
 
 KEY_CACHE_S = 2.0

@@ -1,7 +1,7 @@
 """The bounded types of what clients send: identifiers, free text, ids, pages, times.
 
 Every identifier and text the API accepts (in a body, a query, a path or a header) has the length
-of the database column it is compared with or stored in (:mod:`service.models`, the one place
+of the database column it is compared with or stored in (:mod:`service.store.models`, the one place
 the lengths come from) and no control character. Every integer of a path or a query fits the
 column it is compared with (ids: PostgreSQL ``INTEGER``, 1…2³¹−1). A value out of bounds is
 422 ``invalid_request`` naming the field and the reason (:mod:`service.api.errors`), before any
@@ -10,7 +10,7 @@ query runs: neither database sees it, so neither can answer it with a server err
 - identifiers (station, train, vehicle ids; names, secrets, descriptions; ``Idempotency-Key``):
   1 to the column's length characters, none of them a control character (C0 ``U+0000``–
   ``U+001F``, ``DEL``, C1 ``U+0080``–``U+009F``);
-- free text (notes): up to :data:`~service.models.NOTE_LENGTH` characters, control characters
+- free text (notes): up to :data:`~service.store.models.NOTE_LENGTH` characters, control characters
   refused except tab, line feed and carriage return;
 - ids in a path: 1…2³¹−1, else 422 (an id that cannot exist is a malformed request, not a
   missing resource); a segment that is not an integer is not the route (404, or the route
@@ -29,7 +29,7 @@ from fastapi import Path, Query, Request
 from pydantic import AfterValidator, BeforeValidator, StringConstraints
 from starlette.convertors import Convertor, register_url_convertor
 
-from service.models import (
+from service.store.models import (
     CONTROL_CHARACTERS,
     IDEMPOTENCY_KEY_LENGTH,
     INTEGER_MAX,

@@ -16,7 +16,7 @@ from urllib.parse import parse_qsl, urlencode
 KEY_PARAMETERS = frozenset({"api_key", "apikey", "key", "token", "access_token"})
 """Query parameters that would carry a credential (refused, and redacted in the log)."""
 KEY_LIKE = re.compile(r"sw_[A-Za-z0-9_-]{20,}")
-"""An API key (:mod:`service.auth`), wherever it appears in a logged URL."""
+"""An API key (:mod:`service.api.auth`), wherever it appears in a logged URL."""
 REDACTED = "[redacted]"
 
 

@@ -17,8 +17,8 @@ from typing import Any
 
 import pytest
 
-from service.assess_cli import write_csv
-from service.csv_cells import safe_cell
+from service.api.csv_cells import safe_cell
+from service.cli.assess import write_csv
 from tests.fleet_helpers import Fleet, now, parse_csv, wheel
 
 CSV = {"Accept": "text/csv"}

@@ -19,7 +19,7 @@ from urllib.parse import quote
 import pytest
 
 from detector.recording import Pass, Vehicle, pass_to_json
-from service.models import (
+from service.store.models import (
     INTEGER_MAX,
     NAME_LENGTH,
     STATION_ID_LENGTH,

@@ -1,14 +1,14 @@
 """Webhook targets (issue 21, SSRF): only where the operator allows, checked at registration and
 at every delivery, the connection pinned to the checked address, redirects never followed.
 
-Registration runs against a real ``scalewatch serve`` on SQLite and PostgreSQL. Deliveries are
-sent by the worker's own sender (:meth:`service.worker.Worker.deliver_once`, on the server's
-database, in this process; tests/test_service_integrators.py sends through a ``scalewatch
-worker`` process, its allow-list from the environment) to receivers on the loopback. They listen
-on 127.0.0.2 and 127.0.0.3 (the loopback is 127.0.0.0/8), which the server's allow-list names,
-so that 127.0.0.1 (and every other target of the issue) stays refused on the same server. The
-transport's pinning and a name whose DNS answer changes are shown with
-:class:`service.webhook_targets.TargetPolicy`'s resolver parameter.
+Registration runs against a real ``scalewatch serve`` on SQLite and PostgreSQL. Deliveries are sent
+by the worker's own sender (:meth:`service.pipeline.worker.Worker.deliver_once`, on the server's
+database, in this process; tests/test_service_integrators.py sends through a ``scalewatch worker``
+process, its allow-list from the environment) to receivers on the loopback. They listen on 127.0.0.2
+and 127.0.0.3 (the loopback is 127.0.0.0/8), which the server's allow-list names, so that 127.0.0.1
+(and every other target of the issue) stays refused on the same server. The transport's pinning and
+a name whose DNS answer changes are shown with
+:class:`service.integrations.webhook_targets.TargetPolicy`'s resolver parameter.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from typing import Any
 import httpx
 import pytest
 
+from service.integrations.webhook_targets import PinnedTransport, TargetPolicy, TargetRefused
+from service.pipeline.worker import Worker
 from service.settings import Settings
-from service.webhook_targets import PinnedTransport, TargetPolicy, TargetRefused
-from service.worker import Worker
 from tests.fleet_helpers import Fleet, now, start_fleet, wheel
 from tests.service_helpers import wait_for
 

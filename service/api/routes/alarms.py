@@ -11,7 +11,6 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from service import alarms, fleet
 from service.api.csvout import CSV_CONTENT, csv_response, wants_csv
 from service.api.deps import (
     ERRORS,
@@ -33,7 +32,8 @@ from service.api.schemas import (
     ErrorBody,
     Level,
 )
-from service.models import Alarm, AlarmEvent, ApiKey, AuditEvent, Vehicle, Wheel
+from service.fleet import alarms, vehicles
+from service.store.models import Alarm, AlarmEvent, ApiKey, AuditEvent, Vehicle, Wheel
 
 router = APIRouter(tags=["alarms"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorBody}}
@@ -58,9 +58,9 @@ def alarm_out(
         "reopened updated_at"
     ).split()
     return {name: getattr(alarm, name) for name in fields} | {
-        "url": fleet.alarm_url(alarm.id),
+        "url": vehicles.alarm_url(alarm.id),
         "wheel_id": wheel.id,
-        "wheel_url": fleet.wheel_url(wheel.id),
+        "wheel_url": vehicles.wheel_url(wheel.id),
         "vehicle_id": vehicle.external_id,
         "vehicle_type": vehicle.vehicle_type,
         "axle": wheel.axle,
@@ -254,6 +254,6 @@ def get_accuracy(
     history, at most ``window_days`` before): MAE, bias, RMSE and verdict agreement per
     station."""
     _naive(since=since, until=until)
-    return fleet.accuracy(
+    return vehicles.accuracy(
         session, station=station, since=since, until=until, window_days=window_days
     )

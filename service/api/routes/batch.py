@@ -32,13 +32,13 @@ from fastapi.responses import JSONResponse
 
 from detector.errors import RecordingError
 from detector.records import VehicleType
-from service import storage
 from service.api.deps import ERRORS, IngestDep, SessionsDep, SettingsDep, error
 from service.api.schemas import AssessOut, BatchResult, ErrorBody
-from service.assessor import AssessmentFailed, assess
-from service.ingest import Principal, ingest, validate
-from service.report import pass_url
+from service.fleet.report import pass_url
+from service.pipeline.assessor import AssessmentFailed, assess
+from service.pipeline.ingest import Principal, ingest, validate
 from service.settings import Settings
+from service.store import storage
 
 log = logging.getLogger("scalewatch.api")
 router = APIRouter(tags=["integrators"])
@@ -398,7 +398,6 @@ async def upload_batch(
         **ERRORS,
         413: {"model": ErrorBody},
         422: {"model": ErrorBody, "description": "an invalid recording, or the assessment failed"},
-        503: {"model": ErrorBody, "description": "the detector has no assessment yet"},
     },
 )
 async def assess_only(
@@ -428,8 +427,7 @@ async def assess_only(
     except RecordingError as exc:
         raise error(422, exc.code.value, exc.message) from exc
     except AssessmentFailed as exc:
-        code = 503 if exc.code == "assessor_unavailable" else 422
-        raise error(code, exc.code, exc.message) from exc
+        raise error(422, exc.code, exc.message) from exc
     finally:
         spooled.discard()
     meta = recording.metadata

@@ -19,12 +19,12 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import FileResponse, JSONResponse
 from starlette.staticfiles import StaticFiles
 
-from service import dashboard_data
 from service.api.deps import ERRORS, FleetReadDep, SessionDep, error, require
 from service.api.fields import WheelId
 from service.api.schemas import ErrorBody, Me, Overview, WheelAssessment
-from service.ingest import Principal
-from service.models import ApiKey, Wheel
+from service.fleet import dashboard_data
+from service.pipeline.ingest import Principal
+from service.store.models import ApiKey, Wheel
 
 STATIC_DIR = Path(str(resources.files("service") / "dashboard"))
 CSP = (

@@ -1,7 +1,7 @@
 """``/api/v1/policy`` and ``/api/v1/library``: what the detector judges with.
 
-Both answer 503 with a code (``policy_unavailable``, ``library_unavailable``) and the reason
-while the detector does not provide them.
+The library answers 503 with ``library_unavailable`` and the reason while its files cannot be
+read (the server's log has the path).
 """
 
 from __future__ import annotations
@@ -12,20 +12,21 @@ from fastapi import APIRouter, status
 
 from service.api.deps import ERRORS, ReadDep, error
 from service.api.schemas import ErrorBody
-from service.assessor import Unavailable, library_document, policy_document
+from service.pipeline.assessor import Unavailable, library_document, policy_document
 
 router = APIRouter(tags=["detector"])
 
 UNAVAILABLE: dict[int | str, dict[str, Any]] = {
     503: {
         "model": ErrorBody,
-        "description": "the detector does not provide it (yet)",
+        "description": "the signature library cannot be read",
         "content": {
             "application/json": {
                 "example": {
                     "detail": {
                         "code": "library_unavailable",
-                        "message": "the detector has no signature library yet",
+                        "message": "the signature library 'library-default' cannot be read "
+                        "(LibraryError); the server's log has the details",
                     }
                 }
             }
@@ -34,13 +35,10 @@ UNAVAILABLE: dict[int | str, dict[str, Any]] = {
 }
 
 
-@router.get("/policy", responses={**ERRORS, **UNAVAILABLE})
+@router.get("/policy", responses=ERRORS)
 def get_policy(_: ReadDep) -> dict[str, Any]:
     """The operating policy in force: limits, speed tables, physics rule, its version."""
-    try:
-        return policy_document()
-    except Unavailable as exc:
-        raise error(status.HTTP_503_SERVICE_UNAVAILABLE, exc.code, exc.message) from exc
+    return policy_document()
 
 
 @router.get("/library", responses={**ERRORS, **UNAVAILABLE})

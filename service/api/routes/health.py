@@ -9,8 +9,8 @@ from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 
 from service.api.schemas import Health, Readiness
-from service.assessor import Unavailable, library_document
-from service.migrate import current_revision, head_revision
+from service.pipeline.assessor import Unavailable, library_document
+from service.store.migrate import current_revision, head_revision
 
 router = APIRouter(tags=["health"])
 

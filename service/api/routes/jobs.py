@@ -8,12 +8,12 @@ from fastapi import APIRouter, Request, status
 from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 
-from service import jobs
 from service.api.deps import ERRORS, AdminDep, ReadDep, SessionDep, error
 from service.api.fields import JobId
 from service.api.schemas import ErrorBody, JobOut
-from service.models import AuditEvent, Job
-from service.report import job_out
+from service.fleet.report import job_out
+from service.pipeline import jobs
+from service.store.models import AuditEvent, Job
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 

@@ -7,12 +7,12 @@ from typing import Any
 from fastapi import APIRouter, Request, Response, status
 from sqlalchemy import select
 
+from service.api.auth import create_key
 from service.api.deps import ERRORS, AdminDep, SessionDep, error
 from service.api.fields import KeyId
 from service.api.schemas import ErrorBody, KeyCreate, KeyCreated, KeyOut
-from service.auth import create_key
-from service.db import utcnow
-from service.models import ApiKey, AuditEvent
+from service.store.db import utcnow
+from service.store.models import ApiKey, AuditEvent
 
 router = APIRouter(prefix="/keys", tags=["keys"])
 

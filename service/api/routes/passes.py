@@ -12,7 +12,6 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 from sqlalchemy import func, select
 
 from detector.errors import RecordingError
-from service import jobs, storage
 from service.api.csvout import CSV_CONTENT, CSV_TYPE, csv_response, wants_csv
 from service.api.deps import (
     ERRORS,
@@ -46,9 +45,7 @@ from service.api.schemas import (
     Reassessed,
     ReassessQuery,
 )
-from service.ingest import IdempotencyMismatch, Outcome, ingest
-from service.models import ASSESSMENT_FIELDS, IDEMPOTENCY_KEY_LENGTH, AuditEvent, Job, Pass
-from service.report import (
+from service.fleet.report import (
     CachedReport,
     ReportCache,
     StateProbe,
@@ -62,6 +59,10 @@ from service.report import (
     pass_url,
     report_state,
 )
+from service.pipeline import jobs
+from service.pipeline.ingest import IdempotencyMismatch, Outcome, ingest
+from service.store import storage
+from service.store.models import ASSESSMENT_FIELDS, IDEMPOTENCY_KEY_LENGTH, AuditEvent, Job, Pass
 
 log = logging.getLogger("scalewatch.api")
 router = APIRouter(prefix="/passes", tags=["passes"])

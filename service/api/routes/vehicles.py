@@ -9,13 +9,13 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse, Response
 from sqlalchemy import select
 
-from service import fleet
 from service.api.csvout import CSV_CONTENT, csv_response, wants_csv
 from service.api.deps import ERRORS, FleetReadDep, MaintenanceDep, SessionDep, error
 from service.api.fields import VehiclePath, WheelId
 from service.api.schemas import ErrorBody, EventIn, EventOut, VehicleOut, WheelHistory, WheelOut
-from service.db import utcnow
-from service.models import AuditEvent, Vehicle, Wheel, WheelsetEvent
+from service.fleet import vehicles
+from service.store.db import utcnow
+from service.store.models import AuditEvent, Vehicle, Wheel, WheelsetEvent
 
 router = APIRouter(tags=["fleet"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorBody}}
@@ -28,7 +28,7 @@ VEHICLE_CSV = (
 
 
 def _vehicle(session: SessionDep, vehicle_id: str) -> Vehicle:
-    vehicle = fleet.find_vehicle(session, vehicle_id)
+    vehicle = vehicles.find_vehicle(session, vehicle_id)
     if vehicle is None:
         raise error(status.HTTP_404_NOT_FOUND, "not_found", f"no vehicle {vehicle_id}")
     return vehicle
@@ -76,7 +76,7 @@ def get_vehicle(
     restriction, when and where last seen. ``{vehicle_id}`` is the vehicle's id as the stations
     report it (or the service's number of a vehicle without one). ``Accept: text/csv``: one row
     per wheel."""
-    report = fleet.vehicle_report(session, _vehicle(session, vehicle_id))
+    report = vehicles.vehicle_report(session, _vehicle(session, vehicle_id))
     if wants_csv(request):
         return _vehicle_csv(report)
     return JSONResponse(jsonable_encoder(VehicleOut.model_validate(report)))
@@ -103,7 +103,7 @@ def add_event(
             raise error(422, "invalid_event", "a measured event needs side and measured_height_mm")
     elif body.measured_height_mm is not None:
         raise error(422, "invalid_event", f"a {body.kind} event has no measured_height_mm")
-    event = fleet.record_event(
+    event = vehicles.record_event(
         session,
         vehicle,
         kind=body.kind,
@@ -123,7 +123,7 @@ def add_event(
         )
     )
     session.commit()
-    return fleet.event_out(event, vehicle)
+    return vehicles.event_out(event, vehicle)
 
 
 @router.get(
@@ -142,7 +142,7 @@ def list_events(
         .where(WheelsetEvent.vehicle_id == vehicle.id)
         .order_by(WheelsetEvent.at, WheelsetEvent.id)
     ).all()
-    return [fleet.event_out(e, vehicle) for e in events]
+    return [vehicles.event_out(e, vehicle) for e in events]
 
 
 @router.get(
@@ -153,7 +153,7 @@ def list_events(
 )
 def get_wheel(_: FleetReadDep, session: SessionDep, wheel_id: WheelId) -> dict[str, Any]:
     """The wheel, its latest estimate in its current history, and its alarm."""
-    return fleet.wheel_summary(session, _wheel(session, wheel_id))
+    return vehicles.wheel_summary(session, _wheel(session, wheel_id))
 
 
 @router.get(
@@ -174,4 +174,4 @@ def get_wheel_history(
     """The current history (passes since the wheelset was last replaced or reprofiled), the
     trend in mm per month and per 100 passes (least squares, from 3 estimates; per month once
     they span a day), how often and where the wheel was seen."""
-    return fleet.wheel_history(session, _wheel(session, wheel_id), all_histories)
+    return vehicles.wheel_history(session, _wheel(session, wheel_id), all_histories)

@@ -7,7 +7,6 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query, Request, Response, status
 from sqlalchemy import select
 
-from service import webhooks
 from service.api.deps import ERRORS, AdminDep, SessionDep, SettingsDep, error
 from service.api.fields import WebhookId
 from service.api.schemas import (
@@ -18,8 +17,9 @@ from service.api.schemas import (
     WebhookCreated,
     WebhookOut,
 )
-from service.models import AuditEvent, Webhook, WebhookDelivery
-from service.webhook_targets import TargetRefused
+from service.integrations import webhooks
+from service.integrations.webhook_targets import TargetRefused
+from service.store.models import AuditEvent, Webhook, WebhookDelivery
 
 router = APIRouter(prefix="/webhooks", tags=["webhooks"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorBody}}

@@ -61,7 +61,7 @@ def stem_of(name: str) -> str:
 
 def make(name: str, out: Path = HERE, workers: int | None = None) -> Path:
     """Synthesise scenario ``name`` and write OUT/STEM.mcap (quantised) and OUT/STEM.json."""
-    from service.synth_cli import to_pass
+    from service.cli.synth import to_pass
     from simulator.scenario import load_scenario
     from simulator.station import synthesise
 

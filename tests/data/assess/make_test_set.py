@@ -28,7 +28,7 @@ def main() -> int:
     if "passes" in what:
         sys.path.insert(0, str(ROOT))
         from detector.recording import write_pass
-        from service.synth_cli import to_pass
+        from service.cli.synth import to_pass
         from simulator.scenario import load_scenario
         from simulator.station import synthesise
         from tests.data.analysis.make_fixtures import quantise

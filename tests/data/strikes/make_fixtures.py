@@ -33,7 +33,7 @@ def _analysis_fixtures() -> ModuleType:
 
 def make(name: str, out: Path = HERE, workers: int | None = None) -> Path:
     """Synthesise HERE/NAME.yaml and write OUT/NAME.mcap (quantised) and OUT/NAME.json."""
-    from service.synth_cli import to_pass
+    from service.cli.synth import to_pass
     from simulator.scenario import load_scenario
     from simulator.station import synthesise
 

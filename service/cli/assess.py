@@ -19,7 +19,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-EXIT_USAGE = 2
+from service.cli.errors import EXIT_USAGE
+
 VEHICLE_TYPES = ("passenger", "freight", "locomotive", "unknown")
 CSV_FIELDS = (
     "vehicle",
@@ -129,7 +130,7 @@ def run_assess(args: argparse.Namespace) -> int:
     if args.csv is not None:
         write_csv(rows, args.csv)
     if args.plot is not None:
-        from service.assess_plots import plot_wheels
+        from service.plots.assessment import plot_wheels
 
         plot_wheels(full, args.plot)
     if args.json:
@@ -141,8 +142,8 @@ def run_assess(args: argparse.Namespace) -> int:
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
     """The per-wheel table (no arrays) as CSV, every cell neutralised against formula
-    injection (:func:`service.csv_cells.safe_cell`)."""
-    from service.csv_cells import safe_cell
+    injection (:func:`service.api.csv_cells.safe_cell`)."""
+    from service.api.csv_cells import safe_cell
 
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(CSV_FIELDS))

@@ -26,7 +26,7 @@ host is resolved once, every address is checked, and the connection is made *to 
 address* — the URL's host replaced by it, the ``Host`` header and, for https, the TLS server
 name (SNI) and certificate check kept on the name. An answer of the DNS that changes between the
 check and the connection (DNS rebinding) therefore cannot send the request elsewhere. Redirects
-are never followed (:mod:`service.webhooks` sends with ``follow_redirects=False``).
+are never followed (:mod:`service.integrations.webhooks` sends with ``follow_redirects=False``).
 """
 
 from __future__ import annotations

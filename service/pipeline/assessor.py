@@ -1,31 +1,30 @@
-"""The one seam between the service and the detector's assessment, policy and library.
-
-Everything the service asks of the detector goes through here, imported lazily so that the
-service starts (and stores uploads) whatever the detector provides:
+"""The service's calls into the detector's assessment, policy and library.
 
 - :func:`assess` — ``detector.assessment.assess_pass(pass_, vehicle_type=...)``: one dict per
-  wheel with the fields of :data:`service.models.ASSESSMENT_FIELDS`. Any failure becomes an
+  wheel with the fields of :data:`service.store.models.ASSESSMENT_FIELDS`. Any failure becomes an
   :class:`AssessmentFailed` with a stable code, which the job keeps.
+- :func:`warm_up` — the library and the policy loaded before a worker's first job.
 - :func:`policy_document` — the operating policy (``detector.rules.load_policy``).
-- :func:`library_document` — the signature library (``detector.library``).
-
-The last two raise :class:`Unavailable` while the detector lacks them (HTTP 503).
+- :func:`library_document` — the signature library's manifest; :class:`Unavailable` (HTTP 503)
+  while the library cannot be read.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import logging
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from detector.assessment import LIBRARY_ENV, assess_pass, estimator
 from detector.passes import Pass
-from service.models import ASSESSMENT_FIELDS
+from detector.rules import load_policy
+from service.store.models import ASSESSMENT_FIELDS
+from simulator.library import LibraryError, default_library_path, read_manifest
 
 REQUIRED_FIELDS = ("vehicle", "axle", "side", "defect", "level")
 
@@ -40,25 +39,12 @@ class AssessmentFailed(Exception):
 
 
 class Unavailable(Exception):
-    """A part of the detector the service needs is not there (yet)."""
+    """A part of the detector the service needs cannot be loaded (the signature library)."""
 
     def __init__(self, code: str, message: str) -> None:
         self.code = code
         self.message = message
         super().__init__(f"{code}: {message}")
-
-
-def _assess_function() -> Callable[..., list[dict[str, Any]]]:
-    try:
-        module = importlib.import_module("detector.assessment")
-    except ImportError as exc:
-        raise AssessmentFailed(
-            "assessor_unavailable", f"the detector has no assessment (detector.assessment): {exc}"
-        ) from exc
-    function = getattr(module, "assess_pass", None)
-    if not callable(function):
-        raise AssessmentFailed("assessor_unavailable", "detector.assessment has no assess_pass")
-    return function
 
 
 def assess(pass_: Pass, *, vehicle_type: str | None = None) -> list[dict[str, Any]]:
@@ -67,13 +53,12 @@ def assess(pass_: Pass, *, vehicle_type: str | None = None) -> list[dict[str, An
     Raises
     ------
     AssessmentFailed
-        ``assessor_unavailable``; the assessor's own code when its exception has one
-        (``code`` attribute, as :class:`~detector.errors.RecordingError`); ``assessor_error``
-        for any other exception; ``invalid_assessment`` for rows without the required fields.
+        The assessor's own code when its exception has one (``code`` attribute, as
+        :class:`~detector.errors.RecordingError`); ``assessor_error`` for any other exception;
+        ``invalid_assessment`` for rows without the required fields.
     """
-    function = _assess_function()
     try:
-        rows = function(pass_, vehicle_type=vehicle_type)
+        rows = assess_pass(pass_, vehicle_type=vehicle_type)
     except Exception as exc:
         code = getattr(exc, "code", None)
         code = str(getattr(code, "value", code)) if code is not None else "assessor_error"
@@ -83,14 +68,13 @@ def assess(pass_: Pass, *, vehicle_type: str | None = None) -> list[dict[str, An
 
 
 def warm_up() -> float | None:
-    """Import the detector and load its library and policy now, so that the first pass a worker
-    takes costs what every later one does. Returns the seconds it took, or None (logged) when
-    the detector cannot be loaded: the jobs then fail with the reason, as without a warm-up."""
+    """Load the detector's library and policy now, so that the first pass a worker takes costs
+    what every later one does. Returns the seconds it took, or None (logged) when they cannot be
+    loaded: the jobs then fail with the reason, as without a warm-up."""
     started = time.perf_counter()
     try:
-        module = importlib.import_module("detector.assessment")
-        module.estimator()
-        importlib.import_module("detector.rules").load_policy()
+        estimator()
+        load_policy()
     except Exception:
         logging.getLogger("scalewatch.worker").warning(
             "worker: the detector could not be loaded ahead of the first job", exc_info=True
@@ -133,14 +117,7 @@ def jsonable(value: Any) -> Any:
 
 def policy_document() -> dict[str, Any]:
     """The operating policy in force, as JSON (``detector.rules.load_policy()``)."""
-    try:
-        rules = importlib.import_module("detector.rules")
-        load = rules.load_policy
-    except (ImportError, AttributeError) as exc:
-        raise Unavailable(
-            "policy_unavailable", f"the detector has no policy yet (detector.rules): {exc}"
-        ) from exc
-    policy = load()
+    policy = load_policy()
     document = jsonable(policy)
     if not isinstance(document, dict):
         document = {"policy": document}
@@ -154,9 +131,6 @@ def library_document() -> dict[str, Any]:
     the library of ``$SCALEWATCH_LIBRARY``, else the shipped default library. Where it lies on
     the server's disk is not part of it (a client has no use for the path, an attacker has):
     ``name`` and ``arrays_sha256`` tell libraries apart."""
-    from detector.assessment import LIBRARY_ENV
-    from simulator.library import LibraryError, default_library_path, read_manifest
-
     env = os.environ.get(LIBRARY_ENV)
     path = Path(env) if env else default_library_path()
     try:
@@ -171,16 +145,3 @@ def library_document() -> dict[str, Any]:
             "server's log has the details",
         ) from exc
     return {k: v for k, v in manifest.items() if k != "arrays"}
-
-
-FALLBACK_LIMITS_MM = {"passenger": 0.5, "freight": 1.0}
-
-
-def limit_mm(vehicle_type: str) -> float:
-    """The operating limit of a vehicle type [mm], from the policy in force (the strictest for
-    ``locomotive`` and ``unknown`` where the policy gives none); DESIGN.md's limits without one."""
-    try:
-        rules = importlib.import_module("detector.rules")
-        return float(rules.load_policy().limit_mm(vehicle_type))
-    except Exception:
-        return FALLBACK_LIMITS_MM.get(vehicle_type, min(FALLBACK_LIMITS_MM.values()))

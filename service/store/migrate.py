@@ -17,9 +17,9 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import text
 from sqlalchemy.engine import Connection, Engine
 
-from service.db import make_engine
+from service.store.db import make_engine
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MIGRATION_LOCK = 7_310_417_112
 """PostgreSQL advisory lock key held while migrating."""
 

@@ -1,6 +1,6 @@
 """Ingestion of an uploaded pass: duplicates, idempotent retries, validation, durable storage.
 
-:func:`ingest` takes an upload already streamed to a temporary file (:mod:`service.storage`)
+:func:`ingest` takes an upload already streamed to a temporary file (:mod:`service.store.storage`)
 and decides, in this order:
 
 1. an ``Idempotency-Key`` this key has used before: the same body replays the first answer; a
@@ -29,9 +29,11 @@ from detector.pass_json import read_pass_json
 from detector.passes import Pass as RecordedPass
 from detector.passes import datetime_from_ns
 from detector.recording import read_pass
-from service import jobs, storage
-from service.db import utcnow
-from service.models import (
+from service.pipeline import jobs
+from service.settings import Settings
+from service.store import storage
+from service.store.db import utcnow
+from service.store.models import (
     CONTROL_CHARACTER,
     STATION_ID_LENGTH,
     TRAIN_ID_LENGTH,
@@ -42,7 +44,6 @@ from service.models import (
     Pass,
     Station,
 )
-from service.settings import Settings
 
 
 class IdempotencyMismatch(Exception):

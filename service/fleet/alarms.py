@@ -1,15 +1,15 @@
 """Alarms: a wheel at ``watch``, ``exceeds`` or ``unknown``, and its lifecycle.
 
 An alarm belongs to one wheel and one of its histories (``UNIQUE (wheel_id, generation)``: a
-wheelset replaced or reprofiled starts a new history, and so a new alarm). It is updated in the
-same transaction that stores a pass's assessments (:func:`service.jobs.complete`), under a lock
-of the wheel's row, so that two passes of the same wheel stored at once give one alarm, never
-two and never none (the unique constraint is the last guard).
+wheelset replaced or reprofiled starts a new history, and so a new alarm). It is updated in the same
+transaction that stores a pass's assessments (:func:`service.pipeline.jobs.complete`), under a lock
+of the wheel's row, so that two passes of the same wheel stored at once give one alarm, never two
+and never none (the unique constraint is the last guard).
 
-States: ``open`` → ``acknowledged`` (by whom, when) → ``closed`` (with a reason). A pass
-recorded after the alarm was closed that still ``exceeds`` reopens it; an acknowledged alarm
-that escalates to ``exceeds`` is open again. Every step is an :class:`~service.models.AlarmEvent`;
-a new ``exceeds`` and a reopening also queue the webhook deliveries (:mod:`service.webhooks`)
+States: ``open`` → ``acknowledged`` (by whom, when) → ``closed`` (with a reason). A pass recorded
+after the alarm was closed that still ``exceeds`` reopens it; an acknowledged alarm that escalates
+to ``exceeds`` is open again. Every step is an :class:`~service.store.models.AlarmEvent`; a new
+``exceeds`` and a reopening also queue the webhook deliveries (:mod:`service.integrations.webhooks`)
 in the same transaction.
 """
 
@@ -22,9 +22,9 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from service import webhooks
-from service.db import utcnow
-from service.models import Alarm, AlarmEvent, Pass, Wheel
+from service.integrations import webhooks
+from service.store.db import utcnow
+from service.store.models import Alarm, AlarmEvent, Pass, Wheel
 
 ALARM_LEVELS = ("watch", "exceeds", "unknown")
 SEVERITY = {"ok": 0, "watch": 1, "unknown": 2, "exceeds": 3}

@@ -6,14 +6,14 @@ order they passed (axle 1 first unless the B end led); a wheel pair left, then r
 (the lowest speed limit first), then ``unknown``, ``watch``, ``ok``, and a higher estimate first.
 The report shows the assessments of the pass's newest successful job.
 
-Everything a report shows is a function of its :class:`ReportState`: the pass row, every job of
-the pass, and how many vehicles of the pass are stored. Assessments and ``pass_vehicles`` rows
-are only ever written by :func:`service.jobs.complete`, in the transaction that marks one of the
-pass's jobs ``succeeded``; nothing updates them later except ``assessments.current``, which
-changes in that same kind of transaction. So a serialised report stays right for as long as the
-state it was built from is what the database holds: :class:`ReportCache` keeps the serialised
-bodies and serves one only while a fresh read of the state still matches. That read is
-:class:`StateProbe`'s: one select, straight on a DBAPI cursor in autocommit (one round trip).
+Everything a report shows is a function of its :class:`ReportState`: the pass row, every job of the
+pass, and how many vehicles of the pass are stored. Assessments and ``pass_vehicles`` rows are only
+ever written by :func:`service.pipeline.jobs.complete`, in the transaction that marks one of the
+pass's jobs ``succeeded``; nothing updates them later except ``assessments.current``, which changes
+in that same kind of transaction. So a serialised report stays right for as long as the state it was
+built from is what the database holds: :class:`ReportCache` keeps the serialised bodies and serves
+one only while a fresh read of the state still matches. That read is :class:`StateProbe`'s: one
+select, straight on a DBAPI cursor in autocommit (one round trip).
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from sqlalchemy import bindparam, func, select
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
-from service.db import make_engine
-from service.models import ASSESSMENT_FIELDS, Assessment, Job, Pass, PassVehicle, Vehicle
+from service.store.db import make_engine
+from service.store.models import ASSESSMENT_FIELDS, Assessment, Job, Pass, PassVehicle, Vehicle
 
 Reader = Session | Connection
 """What the report reads through: a session, or a plain connection (cheaper per request)."""

@@ -2,8 +2,9 @@
 
 ``scalewatch worker`` runs one in its own process (several may run, on several machines that share
 the database and the data directory); ``scalewatch serve`` runs one in a thread on the embedded
-default (SQLite). Each job: read the pass's raw file, assess it (:mod:`service.assessor`) while a
-heartbeat thread renews the lease, then store the result or the error (:mod:`service.jobs`).
+default (SQLite). Each job: read the pass's raw file, assess it (:mod:`service.pipeline.assessor`)
+while a heartbeat thread renews the lease, then store the result or the error
+(:mod:`service.pipeline.jobs`).
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ from pathlib import Path
 
 from detector.errors import RecordingError
 from detector.passes import Pass as RecordedPass
-from service import jobs, webhooks
-from service.assessor import AssessmentFailed, assess, warm_up
-from service.db import make_engine, make_sessionmaker
-from service.ingest import read_recording
-from service.models import Pass
+from service.integrations import webhooks
+from service.pipeline import jobs
+from service.pipeline.assessor import AssessmentFailed, assess, warm_up
+from service.pipeline.ingest import read_recording
 from service.settings import Settings
+from service.store.db import make_engine, make_sessionmaker
+from service.store.models import Pass
 
 log = logging.getLogger("scalewatch.worker")
 
@@ -64,7 +66,7 @@ class Worker:
         return count
 
     def deliver_once(self) -> int:
-        """Send the webhook deliveries that are due (:mod:`service.webhooks`)."""
+        """Send the webhook deliveries that are due (:mod:`service.integrations.webhooks`)."""
         s = self.settings
         return webhooks.deliver_due(
             self.sessions,

@@ -22,7 +22,7 @@ from prometheus_client.core import (
 from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.models import ALARM_STATES, LEVELS, Alarm, Job, WebhookDelivery
+from service.store.models import ALARM_STATES, LEVELS, Alarm, Job, WebhookDelivery
 
 PROCESSING_BUCKETS_S = (0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0)
 

@@ -1,15 +1,8 @@
-"""The ``scalewatch`` command line.
+"""``scalewatch simulate``: one run of the vehicle–track model (the paper's case by default).
 
-Subcommands (only those that exist):
-
-* ``simulate`` — one run of the vehicle–track model (the paper's case by default): writes the
-  result file and the figures, prints a summary.
-* ``serve``, ``worker``, ``keys`` — the service (``service/serve_cli.py``).
-* ``upload`` — send a directory of recordings to a service (``service/upload_cli.py``).
-* ``library`` — build, describe and plot signature libraries (``service/library_cli.py``).
-* ``assess`` — the per-train report of a recorded pass (``service/assess_cli.py``).
-
-A bad option or parameter file gets a one-line message naming what is wrong and exit code 2.
+It writes the result file and the figures (:mod:`service.plots.simulation`) and prints a summary;
+the case comes from the paper's defaults, the options and a YAML or JSON parameter file
+(``--params``). A bad option or parameter file is a :class:`~service.cli.errors.UsageError`.
 """
 
 from __future__ import annotations
@@ -17,20 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from service.cli.errors import UsageError
 from simulator.params import Case, paper_case
-
-EXIT_USAGE = 2
-
-
-class UsageError(Exception):
-    """A problem with what the user asked for (exit code 2)."""
 
 
 def _deep_merge(base: dict[str, Any], override: dict[str, Any], where: str = "") -> dict[str, Any]:
@@ -130,7 +117,8 @@ def _positive(kind: type) -> Any:
     return parse
 
 
-def _add_simulate(sub: argparse._SubParsersAction) -> None:
+def add_simulate(sub: argparse._SubParsersAction) -> None:
+    """Register ``scalewatch simulate``."""
     p = sub.add_parser(
         "simulate",
         help="run the vehicle–track model (the paper's case by default)",
@@ -197,7 +185,7 @@ def _simulate(args: argparse.Namespace) -> int:
     path = result.save(args.out)
     figures = []
     if args.plots is not None:
-        from service.plots import plot_all
+        from service.plots.simulation import plot_all
 
         figures = [str(p) for p in plot_all(result, args.plots, args.impact_time_s)]
     summary = result.summary()
@@ -235,42 +223,3 @@ def _simulate(args: argparse.Namespace) -> int:
             )
         print(f"steps:                {summary['steps']} in {summary['wall_time_s']:.1f} s")
     return 0
-
-
-def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="scalewatch",
-        description="Scalewatch: wayside wheel-defect (metal scale) monitoring.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    _add_simulate(sub)
-    from service.serve_cli import add_commands as add_service_commands
-
-    add_service_commands(sub)
-    from service.synth_cli import add_synth
-
-    add_synth(sub)
-    from service.upload_cli import add_command as add_upload_command
-
-    add_upload_command(sub)
-    from service.library_cli import add_library
-
-    add_library(sub)
-    from service.assess_cli import add_assess
-
-    add_assess(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = make_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.handler(args))
-    except UsageError as exc:
-        print(f"scalewatch {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -17,7 +17,7 @@ import secrets
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from service.models import ROLES, ApiKey, AuditEvent
+from service.store.models import ROLES, ApiKey, AuditEvent
 
 KEY_PREFIX = "sw_"
 PREFIX_CHARS = 10

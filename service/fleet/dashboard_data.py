@@ -31,10 +31,10 @@ from typing import Any
 from sqlalchemy import case, func, or_, select
 from sqlalchemy.orm import Session
 
-from service.assessor import limit_mm
-from service.db import utcnow
-from service.fleet import worst
-from service.models import (
+from service.fleet.report import pass_summary
+from service.fleet.vehicles import limit_mm, worst
+from service.store.db import utcnow
+from service.store.models import (
     ASSESSMENT_FIELDS,
     Alarm,
     ApiKey,
@@ -45,7 +45,6 @@ from service.models import (
     Wheel,
     WheelsetEvent,
 )
-from service.report import pass_summary
 
 UNKNOWN_SHARE_DEGRADED = 0.25
 FAILING_AFTER = 3

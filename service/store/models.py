@@ -1,6 +1,6 @@
 """The service's tables (SQLAlchemy 2 ``Mapped`` models); the schema itself comes from Alembic.
 
-Every time is an aware UTC datetime (:class:`~service.db.UTCDateTime`). Enumerations are
+Every time is an aware UTC datetime (:class:`~service.store.db.UTCDateTime`). Enumerations are
 strings with check constraints (no native enums), so that SQLite and PostgreSQL share one set of
 migrations. The migration ``migrations/versions/*_service_core.py`` creates exactly these tables;
 a test compares the two.
@@ -39,7 +39,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import Mapped, mapped_column
 
 from detector.fields import ASSESSMENT_FIELDS as FIELDS
-from service.db import Base, UTCDateTime, utcnow
+from service.store.db import Base, UTCDateTime, utcnow
 
 PASS_STATUSES = ("queued", "processing", "processed", "failed")
 JOB_STATUSES = ("queued", "running", "succeeded", "failed")

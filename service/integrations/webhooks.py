@@ -1,17 +1,17 @@
 """Webhooks: alarm events POSTed to the integrators' receivers, signed, retried, logged.
 
 A delivery is a row of ``webhook_deliveries`` (an outbox), queued in the same transaction as the
-alarm change that caused it (:mod:`service.alarms`): a new ``exceeds`` (``alarm.exceeds``) or a
-reopened alarm (``alarm.reopened``). Workers send them (:func:`deliver_due`, in a thread of its
-own beside the job loop), so a receiver that is down or slow never holds up ingestion or
-assessment. A delivery that is not answered with a 2xx is retried after
-``webhook_retry_base_s``, then twice, four times… as long, up to ``webhook_max_attempts``, then
-marked ``failed``; every attempt is kept in its log.
+alarm change that caused it (:mod:`service.fleet.alarms`): a new ``exceeds`` (``alarm.exceeds``) or
+a reopened alarm (``alarm.reopened``). Workers send them (:func:`deliver_due`, in a thread of its
+own beside the job loop), so a receiver that is down or slow never holds up ingestion or assessment.
+A delivery that is not answered with a 2xx is retried after ``webhook_retry_base_s``, then twice,
+four times… as long, up to ``webhook_max_attempts``, then marked ``failed``; every attempt is kept
+in its log.
 
-Targets: only where the operator's policy allows (:mod:`service.webhook_targets`: https, public
-addresses, the allow-list), checked at registration and again at every attempt, the connection
-made to the address that was checked; redirects are never followed (a 3xx is a failed attempt).
-A delivery whose target is refused at delivery time is not sent and is ``failed`` at once.
+Targets: only where the operator's policy allows (:mod:`service.integrations.webhook_targets`:
+https, public addresses, the allow-list), checked at registration and again at every attempt, the
+connection made to the address that was checked; redirects are never followed (a 3xx is a failed
+attempt). A delivery whose target is refused at delivery time is not sent and is ``failed`` at once.
 
 Signature (as Stripe does it): the header ``Scalewatch-Signature: t=<unix time>,v1=<hex>``,
 where ``<hex>`` is HMAC-SHA256, keyed with the webhook's secret, of ``"<unix time>." + body``.
@@ -34,15 +34,15 @@ import httpx
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.db import utcnow
-from service.models import Alarm, Vehicle, Webhook, WebhookDelivery, Wheel
-from service.webhook_targets import (
+from service.integrations.webhook_targets import (
     PinnedTransport,
     Resolver,
     TargetPolicy,
     TargetRefused,
     system_resolver,
 )
+from service.store.db import utcnow
+from service.store.models import Alarm, Vehicle, Webhook, WebhookDelivery, Wheel
 
 log = logging.getLogger("scalewatch.webhooks")
 

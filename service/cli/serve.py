@@ -32,7 +32,7 @@ def settings_from(args: argparse.Namespace, **overrides: Any) -> Settings:
 
 def prepare(settings: Settings) -> None:
     """Make the data directory and migrate the database (the prestart step)."""
-    from service.migrate import upgrade
+    from service.store.migrate import upgrade
 
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     upgrade(settings.resolved_database_url, wait_s=settings.db_wait_s)
@@ -112,13 +112,13 @@ def _serve(args: argparse.Namespace) -> int:
     settings = settings_from(args, host=args.host, port=args.port, workers=args.workers)
     _logging(settings)
     prepare(settings)
-    from service.storage import clean_partials
+    from service.store.storage import clean_partials
 
     removed = clean_partials(settings.tmp_dir)  # no upload is in flight before uvicorn starts
     if removed:
         logging.getLogger("scalewatch.api").info("removed %d partial uploads", removed)
     if args.demo:
-        from service.demo import DemoUnavailable, seed
+        from service.cli.demo import DemoUnavailable, seed
 
         try:
             print(seed(settings), file=sys.stderr)
@@ -174,7 +174,7 @@ def _worker_healthcheck(settings: Settings) -> int:
 
 
 def _worker(args: argparse.Namespace) -> int:
-    from service.worker import Worker
+    from service.pipeline.worker import Worker
 
     settings = settings_from(args)
     if args.healthcheck:
@@ -235,8 +235,8 @@ def _said_where(settings: Settings) -> str:
 
 
 def _keys_create(args: argparse.Namespace) -> int:
-    from service.auth import create_key
-    from service.db import make_engine, make_sessionmaker
+    from service.api.auth import create_key
+    from service.store.db import make_engine, make_sessionmaker
 
     settings = _key_store(args)
     if settings is None:
@@ -256,8 +256,8 @@ def _keys_create(args: argparse.Namespace) -> int:
 def _keys_list(args: argparse.Namespace) -> int:
     from sqlalchemy import select
 
-    from service.db import make_engine, make_sessionmaker
-    from service.models import ApiKey
+    from service.store.db import make_engine, make_sessionmaker
+    from service.store.models import ApiKey
 
     settings = _key_store(args)
     if settings is None:

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from service.cli import UsageError
+from service.cli.errors import UsageError
 
 
 def add_library(sub: argparse._SubParsersAction) -> None:
@@ -365,9 +364,3 @@ def plot_library(
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
-
-
-if __name__ == "__main__":  # pragma: no cover
-    from service.cli import main
-
-    sys.exit(main(["library", *sys.argv[1:]]))

@@ -26,6 +26,8 @@ from typing import Any
 
 import httpx
 
+from service.cli.errors import EXIT_USAGE, UsageError
+
 JOURNAL = ".scalewatch-upload.json"
 CONTENT_TYPES = {".mcap": "application/vnd.mcap", ".json": "application/json"}
 RETRIES = 4
@@ -204,16 +206,12 @@ def upload_directory(
     return tally
 
 
-class UsageError(Exception):
-    """A bad option (exit code 2)."""
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         return _run(args)
     except UsageError as exc:
         print(f"scalewatch upload: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
 
 
 def _run(args: argparse.Namespace) -> int:

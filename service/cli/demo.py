@@ -6,7 +6,7 @@ of the shipped scenarios' kind, each train with one scaled wheel: a loaded freig
 (1 mm scale), at station ``LT-SIM-001`` on 2025-03-01. Synthesising them with the station
 (``scalewatch synth``) takes minutes, so they ship ready-made.
 
-They go through the normal upload path (:func:`service.ingest.ingest`: validation, durable
+They go through the normal upload path (:func:`service.pipeline.ingest.ingest`: validation, durable
 storage, a queued assessment job each), uploaded by an ``ingest`` key named ``demo``; the worker
 (embedded in ``serve`` on SQLite, else ``scalewatch worker``) assesses them, so that the trains,
 their alarms and speed restrictions appear within a minute of the first start. On a database
@@ -37,11 +37,11 @@ def demo_passes() -> list[Path]:
 
 def seed(settings: Settings) -> str:
     """Ingest the demo passes once (empty database); a line saying what was done."""
-    from service import storage
-    from service.auth import create_key
-    from service.db import make_engine, make_sessionmaker
-    from service.ingest import Principal, ingest
-    from service.models import Pass
+    from service.api.auth import create_key
+    from service.pipeline.ingest import Principal, ingest
+    from service.store import storage
+    from service.store.db import make_engine, make_sessionmaker
+    from service.store.models import Pass
 
     paths = demo_passes()
     if not paths:

@@ -19,15 +19,26 @@ from sqlalchemy import or_, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
-from service import alarms
-from service.assessor import limit_mm
-from service.models import Alarm, Assessment, Pass, Vehicle, Wheel, WheelsetEvent
-from service.report import LEVEL_RANK
+from detector.rules import load_policy
+from service.fleet import alarms
+from service.fleet.report import LEVEL_RANK
+from service.store.models import Alarm, Assessment, Pass, Vehicle, Wheel, WheelsetEvent
 
 DAYS_PER_MONTH = 365.25 / 12
 MIN_TREND_POINTS = 3
 MIN_TREND_SPAN_DAYS = 1.0
 CLOSE_REASON = {"replaced": "wheelset_replaced", "reprofiled": "wheelset_reprofiled"}
+FALLBACK_LIMITS_MM = {"passenger": 0.5, "freight": 1.0}
+
+
+def limit_mm(vehicle_type: str) -> float:
+    """The operating limit of a vehicle type [mm], from the policy in force (the strictest for
+    ``locomotive`` and ``unknown`` where the policy gives none); DESIGN.md's limits where the
+    policy cannot be read or does not know the type."""
+    try:
+        return float(load_policy().limit_mm(vehicle_type))  # type: ignore[arg-type]
+    except Exception:
+        return FALLBACK_LIMITS_MM.get(vehicle_type, min(FALLBACK_LIMITS_MM.values()))
 
 
 def vehicle_url(vehicle: Vehicle) -> str:

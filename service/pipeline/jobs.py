@@ -29,9 +29,9 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from service import alarms
-from service.db import utcnow
-from service.models import Assessment, Job, Pass, PassVehicle, Vehicle, Wheel
+from service.fleet import alarms
+from service.store.db import utcnow
+from service.store.models import Assessment, Job, Pass, PassVehicle, Vehicle, Wheel
 
 
 @dataclass(frozen=True)
@@ -190,9 +190,9 @@ def complete(
 ) -> bool:
     """Store the assessments and mark job and pass done, atomically; False if the lease was lost.
 
-    ``rows`` are the per-wheel dicts of the assessor (checked by :mod:`service.assessor`). The
-    same transaction opens, updates or reopens the wheels' alarms (:mod:`service.alarms`) and
-    queues their webhook deliveries.
+    ``rows`` are the per-wheel dicts of the assessor (checked by :mod:`service.pipeline.assessor`).
+    The same transaction opens, updates or reopens the wheels' alarms (:mod:`service.fleet.alarms`)
+    and queues their webhook deliveries.
     """
     now = utcnow()
     with sessions() as session:

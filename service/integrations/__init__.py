@@ -1,0 +1,3 @@
+"""What the service hands to other systems: webhooks, their egress policy (webhook_targets), the
+Prometheus metrics. May import store only.
+"""
