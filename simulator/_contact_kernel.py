@@ -118,6 +118,7 @@ def evaluate_contact_into(
     table: np.ndarray,
     slope_table: np.ndarray,
     curvature_table: np.ndarray,
+    stiffness_table: np.ndarray,
     block_bounds: np.ndarray,
     block: int,
     merge: int,
@@ -128,6 +129,7 @@ def evaluate_contact_into(
     r_w: float,
     speed: float,
     k_l: float,
+    roll: float,
     chi: float,
     v_max: float,
     element_length: float,
@@ -152,6 +154,12 @@ def evaluate_contact_into(
     (:func:`_share_out`, for the pressure record). Fills ``q_out`` (|S|),
     ``jac`` (|S|×|S|, ∂q/∂q_S + c_v·∂q/∂q̇_S), ``element_force`` and ``totals`` =
     (F_N, F_T, Σ F·v_s, Σ F·R). Returns 1 when the contact touches an end of the line, else 0.
+    ``stiffness_table`` (like ``table``): the factor on k_l at the wheel's rotation, read only
+    for an equivalent profile (``roll`` 0; the half-space's fitted factor,
+    :mod:`simulator.contact_laws`).
+    ``roll`` 1: the profile is the tread's, read at each point's material angle (the rolling
+    terms of the penetration rate count); 0: an equivalent profile read at the wheel's rotation
+    for every point (``table_pos`` all 0), whose rate is Ω·∂g/∂φ alone.
     ``work`` (≥ n_points × 14) and ``col`` (≥ n_points) are scratch space, so that a caller
     that evaluates many times allocates nothing.
     """
@@ -191,6 +199,13 @@ def evaluate_contact_into(
             r_low = min(r_low, rail_table[k])
     w_low += r_low
     base = (phi % TWO_PI) * (n_tab / TWO_PI)
+    k_eff = k_l
+    if roll == 0.0:
+        k_base = min(int(base), n_tab - 1)
+        k_eff = k_l * (
+            stiffness_table[k_base]
+            + (base - k_base) * (stiffness_table[k_base + 1] - stiffness_table[k_base])
+        )
     b_lo = int(math.floor((base + table_pos[0]) / block)) - 1
     b_hi = int(math.floor((base + table_pos[n_pts - 1]) / block)) + 1
     n_blocks = block_bounds.shape[0]
@@ -259,9 +274,13 @@ def evaluate_contact_into(
         g = -xi[j] * xi[j] / (2.0 * r_w) + dev * cos_alpha[j]
         dgphi[j] = slope * cos_alpha[j]
         d2gphi[j] = curv * cos_alpha[j]
-        dgxi = -xi[j] / r_w + (slope - dev * tan_alpha[j]) / r_w
-        # ∂δ̇/∂φ through the rolling terms of the penetration rate
-        dddot_dphi[j] = -speed * (curv - slope * tan_alpha[j]) / r_w + omega * d2gphi[j]
+        if roll != 0.0:
+            dgxi = -xi[j] / r_w + (slope - dev * tan_alpha[j]) / r_w
+            # ∂δ̇/∂φ through the rolling terms of the penetration rate
+            dddot_dphi[j] = -speed * (curv - slope * tan_alpha[j]) / r_w + omega * d2gphi[j]
+        else:
+            dgxi = -xi[j] / r_w
+            dddot_dphi[j] = omega * d2gphi[j]
         delta[j] = z1 - w + g
         ddot[j] = z1_dot - wd - speed * dgxi + omega * dgphi[j]
         rho[j] = r_w - z1 + w
@@ -321,9 +340,9 @@ def evaluate_contact_into(
                 if not damped:
                     factor = 0.0
                 dpos = dq if dq > 0.0 else 0.0
-                wp = wq * k_l * dpos * factor
-                kk = wq * k_l * factor if dq > 0.0 else 0.0
-                cc = wq * k_l * dpos * inv_vmax if damped else 0.0
+                wp = wq * k_eff * dpos * factor
+                kk = wq * k_eff * factor if dq > 0.0 else 0.0
+                cc = wq * k_eff * dpos * inv_vmax if damped else 0.0
                 kk += c_v * cc
                 f0 += wp * n0
                 f1 += wp * n1

@@ -72,6 +72,7 @@ def march(
     tab_all: np.ndarray,
     slope_all: np.ndarray,
     curv_all: np.ndarray,
+    stiff_all: np.ndarray,
     bounds_all: np.ndarray,
     elf_all: np.ndarray,
     contact_flt: np.ndarray,
@@ -128,7 +129,9 @@ def march(
     ``w_int`` per wheel: z1 DOF, φ DOF, offsets of its contact-line points (lo, hi) in the
     ``*_all`` point arrays, of its profile tables, of its block maxima, the block size, of its
     element forces (lo, hi), and its round-tread merge. ``w_flt`` per wheel: x at t = 0, R_W,
-    k_l, contact element length. ``contact_flt``: V, χ, δ̇_max, μ_X0, μ_X, γ_v, k_s. ``s_int``:
+    k_l, contact element length, 1 for the tread's profile or 0 for a contact law's equivalent
+    profile (the kernel's ``roll``); ``stiff_all``: the profiles' stiffness factors (like
+    ``tab_all``). ``contact_flt``: V, χ, δ̇_max, μ_X0, μ_X, γ_v, k_s. ``s_int``:
     [|S|, has previous forces, then per wheel its first element and last node]. ``peaks``: per
     wheel F_N max and its time, then F_T, v_s, |ä| of the leading wheel's four masses.
     ``stats``: Newton iterations and contact-set changes so far. Pads farther than ``pad_reach``
@@ -444,6 +447,7 @@ def march(
                     tab_all[tl:th],
                     slope_all[tl:th],
                     curv_all[tl:th],
+                    stiff_all[tl:th],
                     bounds_all[bl:bh],
                     w_int[w, 8],
                     w_int[w, 11],
@@ -454,6 +458,7 @@ def march(
                     w_flt[w, 1],
                     speed,
                     w_flt[w, 2],
+                    w_flt[w, 4],
                     chi,
                     v_max,
                     w_flt[w, 3],

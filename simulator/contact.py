@@ -151,6 +151,13 @@ class LineContact:
         self.phi_dof = phi_dof
         n_tab = len(profile.table) - 1
         self._table_pos = self.alpha * (n_tab / (2 * np.pi))
+        self.roll = 1.0
+        if profile.pointwise:
+            # an equivalent profile (simulator.contact_laws): every point reads it at φ
+            self._table_pos = np.zeros_like(self.alpha)
+            self.cos_alpha = np.ones_like(self.alpha)
+            self.tan_alpha = np.zeros_like(self.alpha)
+            self.roll = 0.0
         # depression of the rail top along the track (welds, roughness); one zero: a smooth rail
         self.rail_table, self.rail_step = rail_surface or (np.zeros(1), 1.0)
         self._reg = 0 if params.friction_regularisation == "atan" else 1
@@ -201,6 +208,7 @@ class LineContact:
             self.profile.table,
             self.profile.slope_table,
             self.profile.curvature_table,
+            self.profile.stiffness_table,
             self.profile.block_bounds,
             self.profile.block,
             p.round_tread_merge,
@@ -211,6 +219,7 @@ class LineContact:
             self.r_w,
             self.speed,
             self.k_l,
+            self.roll,
             self.chi,
             p.penetration_velocity_max,
             self.element_length,
@@ -253,7 +262,9 @@ class LineContact:
         reaches below (+) or stays above (−) a round wheel's [m]. With ``wheel_x`` and a rail
         surface that is not smooth, the largest g − r(x) over the line (the rail's depression r
         there counts as the wheel's being higher)."""
-        dev, _ = self.profile.deviation(self.alpha + phi)
+        dev, _ = self.profile.deviation(
+            self._table_pos * (2 * np.pi / (len(self.profile.table) - 1)) + phi
+        )
         gap = -(self.xi**2) / (2 * self.r_w) + dev * self.cos_alpha
         if wheel_x is not None and len(self.rail_table) > 1:
             x = np.arange(len(self.rail_table)) * self.rail_step

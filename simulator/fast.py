@@ -297,6 +297,7 @@ class FastSimulation(Simulation):
             "tab_all": packed.table,
             "slope_all": packed.slope,
             "curv_all": packed.curvature,
+            "stiff_all": packed.stiffness,
             "bounds_all": packed.block_bounds,
             "elf_all": packed.element_force,
             "contact_flt": contact_flt,
@@ -426,7 +427,7 @@ MARCH_STATE = (
 state, modal coordinates and their force, the contact set S and its history, the recorders,
 the peaks, the counters). A copy of them at a step is the complete state of the run there."""
 
-PROFILE_ARGS = ("tab_all", "slope_all", "curv_all", "bounds_all")
+PROFILE_ARGS = ("tab_all", "slope_all", "curv_all", "stiff_all", "bounds_all")
 """The arguments that hold the wheels' profiles (the only inputs a fork replaces)."""
 
 LINE_ARGS = ("w_int", "w_flt", "xi_all", "cos_all", "tan_all", "tpos_all")
@@ -493,6 +494,7 @@ class MarchState:
             tab_all=packed.table,
             slope_all=packed.slope,
             curv_all=packed.curvature,
+            stiff_all=packed.stiffness,
             bounds_all=packed.block_bounds,
         )
         return replace(self, args=args)
@@ -512,12 +514,13 @@ class _PackedWheels:
                 "table",
                 "slope",
                 "curvature",
+                "stiffness",
                 "block_bounds",
             )
         }
         n_w = len(sim.wheels)
         self.w_int = np.zeros((n_w, 12), dtype=np.int64)
-        self.w_flt = np.zeros((n_w, 4))
+        self.w_flt = np.zeros((n_w, 5))
         offsets = {"pts": 0, "tab": 0, "bm": 0, "el": 0}
         for i, w in enumerate(sim.wheels):
             c, prof = w.contact, w.profile
@@ -537,7 +540,7 @@ class _PackedWheels:
                 o["el"] + c.n_elements,
                 c.params.round_tread_merge,
             )
-            self.w_flt[i] = (sim.wheel_x(0.0, i), w.spec.wheel.r_w, c.k_l, c.element_length)
+            self.w_flt[i] = (sim.wheel_x(0.0, i), w.spec.wheel.r_w, c.k_l, c.element_length, c.roll)
             o["pts"] += n_pts
             o["tab"] += n_tab
             o["bm"] += n_bm
@@ -549,6 +552,7 @@ class _PackedWheels:
             parts["table"].append(prof.table)
             parts["slope"].append(prof.slope_table)
             parts["curvature"].append(prof.curvature_table)
+            parts["stiffness"].append(prof.stiffness_table)
             parts["block_bounds"].append(prof.block_bounds)
         joined = {
             k: np.ascontiguousarray(np.concatenate(v, axis=0), dtype=np.float64)
@@ -561,6 +565,7 @@ class _PackedWheels:
         self.table = joined["table"]
         self.slope = joined["slope"]
         self.curvature = joined["curvature"]
+        self.stiffness = joined["stiffness"]
         self.block_bounds = joined["block_bounds"]
         self.element_force = np.zeros(offsets["el"])
 

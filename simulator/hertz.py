@@ -93,3 +93,35 @@ def hertz_constant_approximate(
     # δ = f2 · (9/(16 E*² R_e))^(1/3) · F^(2/3)  ⇒  F = [δ / (f2·c)]^(3/2)
     c = (9.0 / (16.0 * e_star**2 * r_e)) ** (1.0 / 3.0)
     return float((f2 * c) ** -1.5)
+
+
+def hertz_ellipse(
+    a_curvature: float, b_curvature: float, e_star: float, force: float
+) -> tuple[float, float, float, float]:
+    """Hertz's contact of the gap A·x² + B·y² under ``force``: semi-axes along x and y [m], the
+    approach δ [m] and the peak pressure p₀ [Pa] (Johnson 1985, eqs 3.63–3.65, 3.68).
+
+    With a ≥ b the semi-axes along the smaller and the larger curvature, k = b/a, e² = 1 − k²:
+    a³ = 3F(K − E)/(2π·E*·A_s·e²) (A_s the smaller curvature), δ = A_s·e²·K·a²/(K − E),
+    p₀ = 3F/(2π·a·b).
+    """
+    small, large = sorted((a_curvature, b_curvature))
+    if large / small - 1.0 < 1e-9:
+        radius = 1.0 / (2.0 * small)
+        a = (3.0 * force * radius / (4.0 * e_star)) ** (1.0 / 3.0)
+        b = a
+        delta = a * a / radius
+    else:
+
+        def mismatch(m: float) -> float:
+            k_int, e_int = ellipk(m), ellipe(m)
+            return (e_int / (1.0 - m) - k_int) / (k_int - e_int) - large / small
+
+        m = brentq(mismatch, 1e-12, 1.0 - 1e-15, xtol=1e-16, rtol=1e-15)
+        k_int, e_int = float(ellipk(m)), float(ellipe(m))
+        a = (3.0 * force * (k_int - e_int) / (2.0 * math.pi * e_star * small * m)) ** (1.0 / 3.0)
+        b = a * math.sqrt(1.0 - m)
+        delta = small * m * k_int * a * a / (k_int - e_int)
+    p0 = 3.0 * force / (2.0 * math.pi * a * b)
+    along_x, along_y = (a, b) if a_curvature <= b_curvature else (b, a)
+    return along_x, along_y, delta, p0

@@ -321,6 +321,15 @@ class ContactParams(_Model):
         "rail crown radius (exact Hertz theory, docs/model.md)",
         gt=0,
     )
+    law: Literal["line", "trajectory", "halfspace"] = Field(
+        "line",
+        description=(
+            "normal contact law: 'line' (the paper's distributed contact on the raw tread), "
+            "'trajectory' (a Hertz spring along the wheel centre's trajectory) or 'halfspace' "
+            "(the elastic half-space's non-Hertzian contact, fitted per rotation); "
+            "simulator/contact_laws.py, docs/validation.md"
+        ),
+    )
     damping_law: Literal["flores", "lankarani_nikravesh", "none"] = Field(
         "flores",
         description=(

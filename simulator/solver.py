@@ -17,7 +17,8 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from simulator.contact import ContactState, LineContact, StepGeometry
+from simulator.contact import ContactState, LineContact, StepGeometry, contact_half_length
+from simulator.contact_laws import contact_profile
 from simulator.model import (
     CONTACT_MASS,
     ROTATION,
@@ -80,7 +81,13 @@ class Simulation:
         wheels = []
         for i, spec in enumerate(case.wheels):
             dofs = wheel_dofs(i)
-            profile = WheelProfile.from_params(spec.wheel)
+            profile = contact_profile(
+                case.contact,
+                case.track,
+                spec.wheel,
+                model.c_h_wheels[i],
+                contact_half_length(case.contact, spec.wheel),
+            )
             contact = LineContact(
                 case.contact,
                 spec.wheel,

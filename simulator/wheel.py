@@ -239,6 +239,18 @@ class WheelProfile:
         )
 
     block: int = 256
+    # An equivalent profile of a contact law other than the line contact's
+    # (:mod:`simulator.contact_laws`): read at the wheel's rotation for every point of the
+    # contact line, with a factor on the line stiffness at each rotation (None: ones).
+    pointwise: bool = False
+    stiffness: FloatArray | None = None
+
+    @cached_property
+    def stiffness_table(self) -> FloatArray:
+        """The factor on the contact's line stiffness at each table point (ones by default)."""
+        if self.stiffness is None:
+            return np.ones_like(self.table)
+        return np.ascontiguousarray(self.stiffness, dtype=np.float64)
 
     @cached_property
     def block_max(self) -> FloatArray:
@@ -254,7 +266,8 @@ class WheelProfile:
         n = len(self.table) - 1
         ends = np.arange(self.block, n + 1, self.block)
         live = np.zeros(n // self.block)
-        for tab in (self.table, self.slope_table, self.curvature_table):
+        stiff = self.stiffness_table - 1.0
+        for tab in (self.table, self.slope_table, self.curvature_table, stiff):
             nonzero = tab[:-1].reshape(-1, self.block).any(axis=1) | (tab[ends] != 0.0)
             live = np.maximum(live, nonzero.astype(np.float64))
         return np.ascontiguousarray(np.column_stack([self.block_max, live]))
@@ -262,7 +275,9 @@ class WheelProfile:
     @property
     def healthy(self) -> bool:
         """True when the wheel is perfectly round."""
-        return not np.any(self.table)
+        return not np.any(self.table) and (
+            self.stiffness is None or bool(np.all(self.stiffness == 1))
+        )
 
     def deviation(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Δr(θ) and dΔr/dθ at material angles ``theta`` [rad] (any real values)."""

@@ -1,0 +1,203 @@
+"""The three normal-contact laws the simulator can run, as profiles the contact kernel reads.
+
+``contact.law`` (:class:`simulator.params.ContactParams`):
+
+* ``line`` — the paper's distributed contact: the raw tread (with its scale or flat) against the
+  rail, an elastic bedding along the rolling line (:mod:`simulator.contact`). Each point's
+  stiffness is the nominal wheel's, whatever the local curvature of the tread.
+* ``trajectory`` — the Hertz spring driven along the wheel centre's trajectory: the lift
+  z(φ) = max_ξ g(ξ, φ) a rigid wheel at rotation φ needs to clear a rigid rail, then
+  F = C_H·(z₁ − w + z)^(3/2). What most wheel–rail impact codes do for flats and scales
+  (Pieringer, Kropp & Nielsen 2014, Wear 314, 273–281, doi:10.1016/j.wear.2013.12.005, found it
+  close to, slightly above, a transient 3D non-Hertzian model; Steenbergen 2008, J. Sound Vib.
+  312, 606–629, on the trajectory of a flat).
+* ``halfspace`` — the non-Hertzian normal contact on the elastic half-space
+  (:mod:`simulator.halfspace`), solved beforehand at a few approaches for every rotation where
+  the tread is not round and fitted, rotation by rotation, by F = s(φ)·C_H·(z₁ − w + z(φ))^(3/2):
+  an equivalent lift z and a stiffness factor s. Exact for the round tread (s = 1, z = 0:
+  Hertz, which the half-space reproduces); elsewhere the fit's error is reported
+  (:func:`halfspace_profile`'s ``fit_error``).
+
+The last two are *pointwise* profiles: the kernel reads them at the wheel's rotation for every
+point of the contact line (so the line integrates Hertz's parabola, shifted by z, to exactly
+C_H·δ^(3/2)), and the penetration rate is Ω·∂z/∂φ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simulator import halfspace as hs
+from simulator.hertz import curvature_sums, effective_modulus
+from simulator.params import ContactParams, TrackParams, WheelParams
+from simulator.wheel import TWO_PI, WheelProfile
+
+FloatArray = NDArray[np.float64]
+
+TRAJECTORY_XI_STEP = 2.5e-5  # ξ sampling of the lift's maximum [m]
+HALFSPACE_ROLL_STEP = 1.0e-3  # tread between two half-space fits [m]
+HALFSPACE_LOADS = (30e3, 150e3, 450e3)  # the fits' approaches: a round wheel's at these
+HALFSPACE_ELEMENT = 1.0e-3  # half-space element size [m] (Hertz's force within 0.05 %)
+
+
+def _live_range(profile: WheelProfile, reach: float) -> tuple[int, int]:
+    """Table indices [lo, hi) (may run past the ends: read modulo n) within ``reach`` of tread
+    of any point where the profile is not round."""
+    n = len(profile.table) - 1
+    nonzero = np.flatnonzero(profile.table[:-1] != 0.0)
+    if nonzero.size == 0:
+        return 0, 0
+    # the defect may wrap around θ = 0: find the largest round gap and start after it
+    gaps = np.diff(np.concatenate([nonzero, [nonzero[0] + n]]))
+    k = int(np.argmax(gaps))
+    start = int(nonzero[(k + 1) % nonzero.size])
+    stop = int(nonzero[k]) + 1
+    if stop <= start:
+        stop += n
+    pad = int(math.ceil(reach / profile.r_w * n / TWO_PI)) + 1
+    return start - pad, stop + pad
+
+
+def _with_tables(
+    profile: WheelProfile, idx: NDArray[np.int64], lift: FloatArray, stiffness: FloatArray | None
+) -> WheelProfile:
+    """A pointwise profile equal to ``lift`` at table indices ``idx`` (mod n), 0 elsewhere."""
+    n = len(profile.table) - 1
+    dev = np.zeros(n)
+    dev[idx % n] = lift
+    step = TWO_PI / n
+    slope = np.gradient(np.concatenate([dev[-1:], dev, dev[:1]]), step)[1:-1]
+    curvature = np.gradient(np.concatenate([slope[-1:], slope, slope[:1]]), step)[1:-1]
+    stiff_full = None
+    if stiffness is not None:
+        stiff_full = np.ones(n)
+        stiff_full[idx % n] = stiffness
+        stiff_full = np.concatenate([stiff_full, stiff_full[:1]])
+    return replace(
+        profile,
+        table=np.concatenate([dev, dev[:1]]),
+        slope_table=np.concatenate([slope, slope[:1]]),
+        curvature_table=np.concatenate([curvature, curvature[:1]]),
+        pointwise=True,
+        stiffness=stiff_full,
+    )
+
+
+def lift_line(profile: WheelProfile, phi: FloatArray, half: float) -> FloatArray:
+    """The trajectory's lift z(φ) = max over |ξ| ≤ half of g(ξ, φ) [m], for each φ."""
+    r_w = profile.r_w
+    xi = np.arange(-half, half + TRAJECTORY_XI_STEP / 2, TRAJECTORY_XI_STEP)
+    alpha = np.arcsin(xi / r_w)
+    out = np.empty(len(phi))
+    chunk = max(1, 2_000_000 // len(xi))
+    for lo in range(0, len(phi), chunk):
+        ph = phi[lo : lo + chunk, None]
+        dev, _ = profile.deviation(ph + alpha[None, :])
+        g = -(xi**2)[None, :] / (2 * r_w) + dev * np.cos(alpha)[None, :]
+        out[lo : lo + chunk] = g.max(axis=1)
+    return out
+
+
+def trajectory_profile(profile: WheelProfile, half: float) -> WheelProfile:
+    """The pointwise profile of the ``trajectory`` law: the lift at every table point."""
+    lo, hi = _live_range(profile, half)
+    if hi <= lo:
+        return replace(profile, pointwise=True)
+    idx = np.arange(lo, hi)
+    n = len(profile.table) - 1
+    theta = idx.astype(np.float64) * (TWO_PI / n)
+    return _with_tables(profile, idx, lift_line(profile, theta, half), None)
+
+
+@dataclass(frozen=True)
+class HalfSpaceFit:
+    """The half-space contact at the fitted rotations: what the pointwise profile is made of."""
+
+    phi: FloatArray  # rotations [rad]
+    lift: FloatArray  # equivalent lift z [m]
+    stiffness: FloatArray  # factor s on C_H
+    fit_error: FloatArray  # largest |F_fit/F − 1| over the fitted approaches
+
+
+def halfspace_fit(
+    profile: WheelProfile,
+    c_h: float,
+    e_star: float,
+    transverse_curvature: float,
+    half: float,
+    roll_step: float = HALFSPACE_ROLL_STEP,
+    element: float = HALFSPACE_ELEMENT,
+    loads: tuple[float, ...] = HALFSPACE_LOADS,
+) -> HalfSpaceFit:
+    """Fit F = s·C_H·(δ + z)^(3/2) to the half-space's force at the approaches a round wheel
+    needs for ``loads``, shifted by the trajectory's lift, at rotations ``roll_step`` of tread
+    apart over the part of the tread that is not round (a straight line in F^(2/3) against δ)."""
+    lo, hi = _live_range(profile, half)
+    n = len(profile.table) - 1
+    if hi <= lo:
+        empty = np.zeros(0)
+        return HalfSpaceFit(empty, empty, empty, empty)
+    phi = np.arange(lo * TWO_PI / n, hi * TWO_PI / n, roll_step / profile.r_w)
+    lift_traj = lift_line(profile, phi, half)
+    d_round = np.array([(f / c_h) ** (2.0 / 3.0) for f in loads])
+    half_y = math.sqrt(d_round[-1] / transverse_curvature) * 1.05
+    grid = hs.HalfSpaceGrid.covering(half, half_y, element, e_star)
+    lift = np.empty(len(phi))
+    stiff = np.empty(len(phi))
+    err = np.empty(len(phi))
+    for i, ph in enumerate(phi):
+        sep = hs.wheel_rail_separation(profile, float(ph), grid, transverse_curvature)
+        approaches = d_round - lift_traj[i]
+        forces = np.array([hs.solve_normal_contact(grid, sep, float(a)).force for a in approaches])
+        y = forces ** (2.0 / 3.0)
+        slope, intercept = np.polyfit(approaches, y, 1)
+        stiff[i] = slope**1.5 / c_h
+        lift[i] = intercept / slope
+        fitted = stiff[i] * c_h * np.clip(approaches + lift[i], 0.0, None) ** 1.5
+        err[i] = float(np.max(np.abs(fitted / forces - 1.0)))
+    return HalfSpaceFit(phi=phi, lift=lift, stiffness=stiff, fit_error=err)
+
+
+def halfspace_profile(profile: WheelProfile, fit: HalfSpaceFit) -> WheelProfile:
+    """The pointwise profile of the ``halfspace`` law from its fit (linear between the fitted
+    rotations; round, z = 0 and s = 1, outside them)."""
+    if fit.phi.size == 0:
+        return replace(profile, pointwise=True)
+    n = len(profile.table) - 1
+    step = TWO_PI / n
+    idx = np.arange(int(math.ceil(fit.phi[0] / step)), int(math.floor(fit.phi[-1] / step)) + 1)
+    theta = idx * step
+    lift = np.interp(theta, fit.phi, fit.lift)
+    stiff = np.interp(theta, fit.phi, fit.stiffness)
+    return _with_tables(profile, idx, lift, stiff)
+
+
+def contact_profile(
+    contact: ContactParams, track: TrackParams, wheel: WheelParams, c_h: float, half: float
+) -> WheelProfile:
+    """The profile the contact kernel reads for ``wheel`` under ``contact.law``."""
+    profile = WheelProfile.from_params(wheel)
+    if contact.law == "line":
+        return profile
+    if contact.law == "trajectory":
+        return trajectory_profile(profile, half)
+    e_star = effective_modulus(contact.e_w, contact.nu_w, track.e_r, track.nu_r)
+    _, b_cur = curvature_sums(wheel.r_w, track.rail_crown_radius, contact.wheel_transverse_radius)
+    key = (wheel.model_dump_json(), c_h, e_star, b_cur, half)
+    fit = _FITS.get(key)
+    if fit is None:
+        fit = halfspace_fit(profile, c_h, e_star, b_cur, half)
+        if len(_FITS) >= FIT_CACHE_SIZE:
+            _FITS.pop(next(iter(_FITS)))
+        _FITS[key] = fit
+    return halfspace_profile(profile, fit)
+
+
+FIT_CACHE_SIZE = 256
+_FITS: dict[tuple[str, float, float, float, float], HalfSpaceFit] = {}
+"""The half-space fits of this process, by wheel, C_H, E*, B and contact half-length: the fit
+depends on none of speed, load, track or position, so a library's runs of one defect share it."""
