@@ -89,9 +89,10 @@ def case_hash(case_json: str) -> str:
 
 
 def canonical_case_json(case: Case) -> str:
-    """The case's JSON; without ``axles`` when there are none, and without ``track.gaps`` and
-    ``track.rail_bending`` when they are off, so that such a case keeps the identity (and hash)
-    it had before those options existed."""
+    """The case's JSON; without ``axles`` when there are none, without ``track.gaps`` and
+    ``track.rail_bending`` when they are off, and without ``contact.law`` when it is the line
+    contact, so that such a case keeps the identity (and hash) it had before those options
+    existed."""
     exclude: dict[str, Any] = {}
     if not case.axles:
         exclude["axles"] = True
@@ -105,6 +106,8 @@ def canonical_case_json(case: Case) -> str:
     }
     if track_new:
         exclude["track"] = track_new
+    if case.contact.law == "line":
+        exclude["contact"] = {"law"}
     return case.model_dump_json(exclude=exclude or None)
 
 

@@ -230,4 +230,8 @@ def test_the_estimators_interval_carries_the_term() -> None:
     sigma = float(cfg.discrepancy_sigma_mm(np.array([without.height_mm]), wheel.speed_m_s * 3.6)[0])
     half0 = (without.high_mm - without.low_mm) / 2
     half1 = (with_term.high_mm - with_term.low_mm) / 2
-    assert half1**2 - half0**2 == pytest.approx((Z90 * sigma) ** 2, rel=0.35)
+    # a Gaussian posterior would grow by exactly (Z90·σ)² (quadrature); this one is skewed
+    # (1.06–1.40 mm about 1.29 mm) and grows by 1.231 of it: pinned regression on this file
+    # and tests/data/assess/library-test, within the linear sum half0 + Z90·σ
+    assert half1**2 - half0**2 == pytest.approx(1.231 * (Z90 * sigma) ** 2, rel=0.01)
+    assert half1 < half0 + Z90 * sigma

@@ -53,9 +53,7 @@ def test_static_rail_deflection_matches_the_winkler_beam(fraction: float) -> Non
     assert pads.sum() == pytest.approx(load, rel=1e-9)
 
 
-def test_static_pad_share_of_the_most_loaded_sleeper() -> None:
-    """Full roadbed (with shear springs): the sleeper under the load carries about a third."""
-    track = TrackParams(n_sleepers=41)
+def _pad_shares(track: TrackParams) -> np.ndarray:
     layout = track_layout(track, 0)
     _, _, k = assemble_track(track, layout, layout.n_dofs)
     f = np.zeros(layout.n_dofs)
@@ -63,5 +61,21 @@ def test_static_pad_share_of_the_most_loaded_sleeper() -> None:
     q = spla.spsolve(k.tocsc(), f)
     pads = track.k_pad * (q[layout.rail[layout.sleeper_node, 0]] - q[layout.sleeper])
     assert pads.sum() == pytest.approx(1e5, rel=1e-9)
-    assert pads.max() / 1e5 == pytest.approx(0.32, abs=0.04)
     assert np.argmax(pads) == 20
+    return pads / 1e5
+
+
+def test_static_pad_share_of_the_most_loaded_sleeper() -> None:
+    """Without the roadbed's shear springs the sleeper under a static wheel load carries
+    Zimmermann's β·a/2 of it (the rail as a beam on a continuous foundation k = k_support/a,
+    β = (k/(4EI))^(1/4); Esveld 2001, *Modern Railway Track*, ch. 5) — within 1 % for the
+    discrete supports at β·a = 0.65. The shear springs of the full roadbed (Appendix A) tie each
+    sleeper's ballast to its neighbours' and raise the share: 0.341 (pinned regression: the
+    paper case's static pad share, docs/validation.md "What matches")."""
+    bare = TrackParams(n_sleepers=41, k_s11=0.0, k_s22=0.0, k_s33=0.0)
+    foundation = support_stiffness(bare) / bare.l_sl
+    beta = (foundation / (4 * bare.e_r * bare.j_ry)) ** 0.25
+    assert _pad_shares(bare).max() == pytest.approx(beta * bare.l_sl / 2, rel=0.01)
+    full = _pad_shares(TrackParams(n_sleepers=41)).max()
+    assert full == pytest.approx(0.341, abs=0.001)
+    assert full > beta * bare.l_sl / 2

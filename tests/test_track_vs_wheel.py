@@ -150,7 +150,18 @@ def test_strike_fixture_regenerates(tmp_path: Path) -> None:
     np.testing.assert_allclose(new.loads(), old.loads(), rtol=0, atol=20.0)
     t_new = json.loads((tmp_path / f"{name}.json").read_text())
     t_old = json.loads((STRIKES / f"{name}.json").read_text())
-    assert [w["impacts"] for w in t_new["wheels"]] == [w["impacts"] for w in t_old["wheels"]]
+    # the truth's strikes: the same ones, their figures to the compiled kernels' rounding
+    # (fastmath lets numba reorder floating-point sums when the kernel's code changes)
+    new_impacts = [w["impacts"] for w in t_new["wheels"]]
+    old_impacts = [w["impacts"] for w in t_old["wheels"]]
+    assert [len(i) for i in new_impacts] == [len(i) for i in old_impacts]
+    for got_wheel, want_wheel in zip(new_impacts, old_impacts, strict=True):
+        for got, want in zip(got_wheel, want_wheel, strict=True):
+            assert got.keys() == want.keys()
+            for key, value in want.items():
+                assert got[key] == (
+                    pytest.approx(value, rel=1e-6) if isinstance(value, float) else value
+                )
 
 
 # --- the rules on strikes written down here ---------------------------------------------------
