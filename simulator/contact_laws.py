@@ -26,13 +26,14 @@ C_H·δ^(3/2)), and the penetration rate is Ω·∂z/∂φ.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from simulator import halfspace as hs
-from simulator.hertz import curvature_sums, effective_modulus
+from simulator.hertz import curvature_sums, effective_modulus, hertz_ellipse
 from simulator.params import ContactParams, TrackParams, WheelParams
 from simulator.wheel import TWO_PI, WheelProfile
 
@@ -132,10 +133,16 @@ def halfspace_fit(
     roll_step: float = HALFSPACE_ROLL_STEP,
     element: float = HALFSPACE_ELEMENT,
     loads: tuple[float, ...] = HALFSPACE_LOADS,
+    quadratic_tolerance: float = 2.0e-7,
 ) -> HalfSpaceFit:
     """Fit F = s·C_H·(δ + z)^(3/2) to the half-space's force at the approaches a round wheel
     needs for ``loads``, shifted by the trajectory's lift, at rotations ``roll_step`` of tread
-    apart over the part of the tread that is not round (a straight line in F^(2/3) against δ)."""
+    apart over the part of the tread that is not round (a straight line in F^(2/3) against δ).
+
+    Where the separation along the rolling line is a parabola to within ``quadratic_tolerance``
+    [m] over the deepest approach's overlap (a scale's smooth top, the round tread beside a
+    defect), the half-space's answer is Hertz's for that curvature and is taken from Hertz's
+    formulas instead of solved (0: solve everywhere)."""
     lo, hi = _live_range(profile, half)
     n = len(profile.table) - 1
     if hi <= lo:
@@ -149,7 +156,19 @@ def halfspace_fit(
     lift = np.empty(len(phi))
     stiff = np.empty(len(phi))
     err = np.empty(len(phi))
+    c_of = _local_hertz(c_h, e_star, transverse_curvature)
     for i, ph in enumerate(phi):
+        local = None
+        if quadratic_tolerance > 0.0:
+            # the deepest approach overlaps the tread where its separation is below its
+            # minimum (−lift) plus the round wheel's approach for the largest load
+            local = _quadratic_patch(profile, float(ph), grid.x, d_round[-1], quadratic_tolerance)
+        if local is not None:
+            # the gap is Hertz's quadratic over every patch the fit's loads make: the half-space
+            # solution is Hertz's for that curvature (translation does not change it)
+            curvature, lowest = local
+            stiff[i], lift[i], err[i] = c_of(curvature), -lowest, 0.0
+            continue
         sep = hs.wheel_rail_separation(profile, float(ph), grid, transverse_curvature)
         approaches = d_round - lift_traj[i]
         forces = np.array([hs.solve_normal_contact(grid, sep, float(a)).force for a in approaches])
@@ -160,6 +179,41 @@ def halfspace_fit(
         fitted = stiff[i] * c_h * np.clip(approaches + lift[i], 0.0, None) ** 1.5
         err[i] = float(np.max(np.abs(fitted / forces - 1.0)))
     return HalfSpaceFit(phi=phi, lift=lift, stiffness=stiff, fit_error=err)
+
+
+def _quadratic_patch(
+    profile: WheelProfile, phi: float, x: FloatArray, deepest: float, tolerance: float
+) -> tuple[float, float] | None:
+    """(A, lowest separation) when the separation along the rolling line is a parabola A·(x −
+    x₀)² + s₀ to within ``tolerance`` wherever the fit's deepest approach ``deepest`` (from the
+    separation's minimum) overlaps it; None otherwise."""
+    r_w = profile.r_w
+    alpha = np.arcsin(x / r_w)
+    dev, _ = profile.deviation(phi + alpha)
+    along = x**2 / (2.0 * r_w) - dev * np.cos(alpha)
+    low = float(along.min())
+    inside = along < low + 1.5 * deepest
+    if inside.sum() < 5 or inside[0] or inside[-1]:
+        return None
+    xs, ys = x[inside], along[inside]
+    c2, c1, c0 = np.polyfit(xs, ys, 2)
+    if c2 <= 0.0:
+        return None
+    if float(np.max(np.abs(np.polyval((c2, c1, c0), xs) - ys))) > tolerance:
+        return None
+    return float(c2), float(c0 - c1 * c1 / (4.0 * c2))
+
+
+def _local_hertz(
+    c_h: float, e_star: float, transverse_curvature: float
+) -> Callable[[float], float]:
+    """s(A): Hertz's constant for the gap A·x² + B·y², relative to ``c_h``."""
+
+    def factor(a_curvature: float) -> float:
+        _, _, delta, _ = hertz_ellipse(a_curvature, transverse_curvature, e_star, 1.0e5)
+        return float(1.0e5 / delta**1.5 / c_h)
+
+    return factor
 
 
 def halfspace_profile(profile: WheelProfile, fit: HalfSpaceFit) -> WheelProfile:

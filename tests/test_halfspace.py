@@ -125,7 +125,10 @@ def test_halfspace_fit_on_the_scale_top_is_hertz_for_the_local_curvature() -> No
     )  # fmt: skip
     wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=height, length=length),))
     half = contact_half_length(ContactParams(), wheel)
-    fit = halfspace_fit(profile, c_h, E_STAR, B_CUR, half, roll_step=5e-3, loads=(60e3, 150e3))
+    fit = halfspace_fit(
+        profile, c_h, E_STAR, B_CUR, half, roll_step=5e-3, loads=(60e3, 150e3),
+        quadratic_tolerance=0.0,  # solve the half-space at every rotation
+    )  # fmt: skip
     top = int(np.argmax(fit.lift))
     # the tread's curvature at the top: 1/R_W − Δr''(θ)/R_W² along the rolling line
     n = len(profile.table) - 1
@@ -152,3 +155,25 @@ def test_the_three_laws_agree_exactly_on_a_round_wheel() -> None:
         peaks.append((result.peaks["normal_force"], result.arrays["pad_force"].max()))
     assert peaks[0] == peaks[1] == peaks[2]
     assert peaks[0][0] == pytest.approx(80e3, rel=0.05)  # a round wheel: about its static load
+
+
+def test_the_hertz_shortcut_agrees_with_the_solve() -> None:
+    """Where the gap is a parabola over the patch the fit takes Hertz's formulas instead of
+    solving: at every rotation of a long scale, both give the same force within 1 %."""
+    profile = _scale_profile(1.0e-3, 0.15)
+    c_h = hertz_constant(
+        wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
+        e_rail=210e9, nu_rail=0.3,
+    )  # fmt: skip
+    wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.0e-3, length=0.15),))
+    half = contact_half_length(ContactParams(), wheel)
+    kw = {"roll_step": 4e-3, "loads": (40e3, 200e3)}
+    fast_fit = halfspace_fit(profile, c_h, E_STAR, B_CUR, half, **kw)  # type: ignore[arg-type]
+    solved = halfspace_fit(profile, c_h, E_STAR, B_CUR, half, quadratic_tolerance=0.0, **kw)  # type: ignore[arg-type]
+    shortcut = fast_fit.fit_error == 0.0
+    assert shortcut.any() and (~shortcut).any()  # the round tread beside it; the scale solved
+    for load in (40e3, 200e3):
+        delta = (load / c_h) ** (2.0 / 3.0)
+        f_fast = fast_fit.stiffness * (delta + fast_fit.lift) ** 1.5
+        f_solved = solved.stiffness * (delta + solved.lift) ** 1.5
+        np.testing.assert_allclose(f_fast[shortcut], f_solved[shortcut], rtol=0.01)
