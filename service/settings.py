@@ -104,6 +104,19 @@ class Settings(BaseSettings):
     metrics_public: bool = Field(
         False, description="serve /metrics without an API key (else a read key is needed)"
     )
+    station_health_passes: int = Field(
+        3,
+        ge=1,
+        le=100,
+        description="a station is degraded while a channel was faulty in any of its last this "
+        "many assessed passes",
+    )
+    station_expected_interval_s: float = Field(
+        86400.0,
+        gt=0,
+        description="a station is silent when nothing was recorded or received from it for "
+        "longer than this [s]",
+    )
     public_url: str = Field(
         "",
         description="the service's address as its clients reach it (e.g. "

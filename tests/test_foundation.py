@@ -69,6 +69,8 @@ SERVICE_TABLES = {
     "alarm_events",
     "webhooks",
     "webhook_deliveries",
+    "pass_health",
+    "channel_health",
 }
 
 

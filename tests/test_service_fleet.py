@@ -313,6 +313,7 @@ FLEET_ROUTES: list[tuple[str, str, dict[str, Any] | None, tuple[str, ...]]] = [
     ("POST", "/api/v1/alarms/987654/acknowledge", {}, ("maintenance",)),
     ("POST", "/api/v1/alarms/987654/close", {"reason": "other"}, ("maintenance",)),
     ("GET", "/api/v1/accuracy", None, ("read", "maintenance")),
+    ("GET", "/api/v1/stations/NO-SUCH-STATION/health", None, ("read", "maintenance")),
 ]
 
 

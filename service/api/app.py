@@ -26,6 +26,7 @@ from service.api.routes import (
     keys,
     metrics,
     passes,
+    stations,
     vehicles,
     webhooks,
 )
@@ -97,6 +98,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         batch,
         jobs,
         vehicles,
+        stations,
         alarms,
         webhooks,
         detector_info,

@@ -3,7 +3,8 @@
 ``assess FILE.mcap [--json] [--csv FILE] [--plot DIR] [--vehicle-type T] [--signatures]
 [--library PATH] [--policy FILE]`` reads the pass (:func:`detector.recording.read_pass`),
 assesses every wheel (:func:`detector.assessment.assess_pass`) and prints a table (vehicle, axle,
-side, defect, height with its 90 % interval, level, restriction), or with ``--json`` one object
+side, defect, height with its 90 % interval, level, restriction) with the channel faults the
+detector found under it (``sleeper 4 left: dead — …``), or with ``--json`` one object
 per wheel with the fields of docs/detector.md ("Assessment"); ``--signatures`` adds each flagged
 wheel's measured signature and best-matching library curve. ``--csv`` writes the table's fields
 to a file, ``--plot`` a figure per flagged wheel. A bad file, library or policy is one line and
@@ -125,7 +126,10 @@ def run_assess(args: argparse.Namespace) -> int:
         analysis = analyse(p)
     except ValueError as exc:
         return _fail(f"{args.file}: cannot be analysed: {exc}")
+    from service.pipeline.assessor import note_faulty_channels
+
     full = assess_analysis(analysis, vehicle_type=args.vehicle_type, library=est, policy=policy)
+    full = note_faulty_channels(full, analysis)  # as the service stores them (and POST /assess)
     rows = full if args.signatures else [{**r, "signature": None, "best_match": None} for r in full]
     if args.csv is not None:
         write_csv(rows, args.csv)
@@ -205,4 +209,25 @@ def report(rows: list[dict[str, Any]], analysis: Any) -> str:
         "levels: "
         + ", ".join(f"{k} {counts.get(k, 0)}" for k in ("exceeds", "unknown", "watch", "ok"))
     )
-    return "\n".join(lines + notes)
+    return "\n".join(lines + station_health(analysis) + notes)
+
+
+def station_health(analysis: Any) -> list[str]:
+    """The station's own health in the pass, under the table: every channel the detector
+    flagged (``sleeper 4 left: dead — …``) and the pass's quality flags."""
+    health = getattr(analysis, "health", None)
+    channels = list(getattr(health, "channels", ()) or ())
+    flagged = [c for c in channels if c.flags]
+    lines = []
+    if flagged:
+        lines.append(f"channel faults ({len(flagged)} of {len(channels)} channels):")
+        lines += [
+            f"  sleeper {c.sleeper} {c.rail}: {' and '.join(c.flags)} — {c.message}"
+            for c in flagged
+        ]
+    elif channels:
+        lines.append(f"channels: all {len(channels)} ok")
+    flags = list(getattr(analysis, "flags", ()) or ())
+    if flags:
+        lines.append("pass flags: " + ", ".join(flags))
+    return lines

@@ -13,9 +13,12 @@ a station that was offline and uploads late still shows its passes to the people
 channels themselves are the detector's, reported on each wheel as ``unknown`` with its reason):
 
 - ``silent``: no pass recorded or received in the window;
-- ``failing``: its newest passes (up to three) all failed to be read or assessed;
+- ``failing``: its newest passes (up to three) all failed to be read or assessed, or its newest
+  assessed pass had too few working sensors to judge the wheels
+  (:mod:`service.fleet.station_health`);
 - ``degraded``: some passes failed, or at least a quarter of its assessed wheels are
-  ``unknown`` (dead or noisy channels, a revolution not covered);
+  ``unknown`` (dead or noisy channels, a revolution not covered), or a pad-load channel was
+  faulty in one of its last ``channel_window`` assessed passes (the station health's rule);
 - ``ok``: otherwise.
 
 ``health_reason`` says which, for people.
@@ -32,6 +35,7 @@ from sqlalchemy import case, func, or_, select
 from sqlalchemy.orm import Session
 
 from service.fleet.report import pass_summary
+from service.fleet.station_health import channel_status
 from service.fleet.vehicles import limit_mm, worst
 from service.store.db import utcnow
 from service.store.models import (
@@ -83,7 +87,26 @@ def _station_health(entry: dict[str, Any], newest: list[str]) -> tuple[str, str]
     return "ok", f"{count} pass{'' if count == 1 else 'es'}, none failed"
 
 
-def _stations(session: Session, window: Any, hours: float) -> list[dict[str, Any]]:
+def _with_channels(
+    session: Session, entry: dict[str, Any], health: tuple[str, str], channel_window: int
+) -> tuple[str, str]:
+    """The health by the passes, made worse by the station's channels where they say so."""
+    word, reason = health
+    if word in ("silent", "failing") or not entry["processed"]:
+        return word, reason
+    channels = channel_status(session, entry["id"], channel_window)
+    if channels is None:
+        return word, reason
+    if channels[0] == "failing":
+        return channels
+    if word == "degraded":
+        return word, f"{reason}; {channels[1]}"
+    return channels
+
+
+def _stations(
+    session: Session, window: Any, hours: float, channel_window: int = 3
+) -> list[dict[str, Any]]:
     stations: dict[str, dict[str, Any]] = {}
     for row in session.scalars(select(Station).order_by(Station.id)):
         stations[row.id] = {
@@ -141,7 +164,9 @@ def _stations(session: Session, window: Any, hours: float) -> list[dict[str, Any
                     .limit(FAILING_AFTER)
                 )
             )
-        entry["health"], entry["health_reason"] = _station_health(entry, newest)
+        entry["health"], entry["health_reason"] = _with_channels(
+            session, entry, _station_health(entry, newest), channel_window
+        )
         del entry["_hours"]
         out.append(entry)
     rank = {"failing": 0, "degraded": 1, "silent": 2, "ok": 3}
@@ -302,8 +327,10 @@ def overview(
     pass_limit: int = 100,
     alarm_limit: int = 200,
     now: datetime | None = None,
+    channel_window: int = 3,
 ) -> dict[str, Any]:
-    """The overview (see the module's docstring)."""
+    """The overview (see the module's docstring); ``channel_window``:
+    ``SCALEWATCH_STATION_HEALTH_PASSES``."""
     now = now or utcnow()
     since = now - timedelta(hours=hours)
     window = _in_window(session, since)
@@ -312,7 +339,7 @@ def overview(
         "since": since,
         "hours": hours,
         "version": _version(session),
-        "stations": _stations(session, window, hours),
+        "stations": _stations(session, window, hours, channel_window),
         "passes": _passes(session, window, pass_limit),
         "alarms": _alarms(session, alarm_limit),
     }

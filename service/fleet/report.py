@@ -4,7 +4,9 @@ Vehicles come in the order they passed the station (consist order); a vehicle's 
 order they passed (axle 1 first unless the B end led); a wheel pair left, then right. With
 ``sort="severity"`` every level of the tree is ordered by its worst wheel instead: ``exceeds``
 (the lowest speed limit first), then ``unknown``, ``watch``, ``ok``, and a higher estimate first.
-The report shows the assessments of the pass's newest successful job.
+The report shows the assessments of the pass's newest successful job, and the station's health
+in the pass (:func:`service.fleet.station_health.pass_health`: every pad-load channel's state, the
+pass's quality), written in that job's transaction.
 
 Everything a report shows is a function of its :class:`ReportState`: the pass row, every job of the
 pass, and how many vehicles of the pass are stored. Assessments and ``pass_vehicles`` rows are only
@@ -30,6 +32,7 @@ from sqlalchemy import bindparam, func, select
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
+from service.fleet.station_health import pass_health
 from service.store.db import make_engine
 from service.store.models import ASSESSMENT_FIELDS, Assessment, Job, Pass, PassVehicle, Vehicle
 
@@ -280,6 +283,7 @@ def pass_report(session: Reader, state: ReportState, sort: str = "consist") -> d
         "summary": summary,
         "sort": sort,
         "vehicles": vehicles,
+        "health": pass_health(session, row.id),
     }
 
 

@@ -4,7 +4,9 @@ Counted in the API process: passes ingested (``accepted``, ``duplicate``) and re
 reason (the reader's error code, ``too_large``, ``unsupported_media_type``, …), requests refused
 by the rate limit. Read from the database at each scrape, so that they hold across the API and
 every worker: the queue depth (jobs queued and running), the processing time histogram of
-finished jobs, alarms by level and state, webhook deliveries by status and failed attempts.
+finished jobs, alarms by level and state, webhook deliveries by status and failed attempts, and
+per station: the age of its newest pass (recorded or received), and from its newest assessed pass
+the pad-load channels it has and those working, and each rail's noise floor.
 """
 
 from __future__ import annotations
@@ -22,7 +24,17 @@ from prometheus_client.core import (
 from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.store.models import ALARM_STATES, LEVELS, Alarm, Job, WebhookDelivery
+from service.store.db import utcnow
+from service.store.models import (
+    ALARM_STATES,
+    LEVELS,
+    Alarm,
+    Job,
+    Pass,
+    PassHealth,
+    Station,
+    WebhookDelivery,
+)
 
 PROCESSING_BUCKETS_S = (0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0)
 
@@ -42,6 +54,7 @@ class DatabaseCollector:
             yield self._processing(session)
             yield self._alarms(session)
             yield from self._webhooks(session)
+            yield from self._stations(session)
 
     def _queue(self, session: Session) -> Iterator[Metric]:
         depth = GaugeMetricFamily(
@@ -120,6 +133,70 @@ class DatabaseCollector:
         )
         counter.add_metric([], failed)
         yield counter
+
+    def _stations(self, session: Session) -> Iterator[Metric]:
+        now = utcnow()
+        age = GaugeMetricFamily(
+            "scalewatch_station_last_pass_age_seconds",
+            "seconds since the station's newest pass was recorded or received",
+            labels=["station"],
+        )
+        total = GaugeMetricFamily(
+            "scalewatch_station_channels",
+            "pad-load channels of the station's newest assessed pass",
+            labels=["station"],
+        )
+        working = GaugeMetricFamily(
+            "scalewatch_station_working_channels",
+            "channels of the station's newest assessed pass that judged impacts (used, neither "
+            "noisy nor low in response)",
+            labels=["station"],
+        )
+        noise = GaugeMetricFamily(
+            "scalewatch_station_noise_floor_newtons",
+            "each rail's noise floor of the dynamic part in the station's newest assessed pass",
+            labels=["station", "rail"],
+        )
+        received = dict(
+            session.execute(
+                select(Pass.station_id, func.max(Pass.created_at)).group_by(Pass.station_id)
+            ).all()
+        )
+        for station_id, last_pass_at in session.execute(
+            select(Station.id, Station.last_pass_at).order_by(Station.id)
+        ).all():
+            times = [t for t in (last_pass_at, received.get(station_id)) if t is not None]
+            if times:
+                age.add_metric([station_id], max(0.0, (now - max(times)).total_seconds()))
+        newest = (
+            select(PassHealth.station_id, func.max(PassHealth.recorded_at).label("at"))
+            .group_by(PassHealth.station_id)
+            .subquery()
+        )
+        seen: set[str] = set()
+        for row in session.execute(
+            select(
+                PassHealth.station_id,
+                PassHealth.channels,
+                PassHealth.working_channels,
+                PassHealth.noise_floor_n,
+            )
+            .join(
+                newest,
+                (newest.c.station_id == PassHealth.station_id)
+                & (newest.c.at == PassHealth.recorded_at),
+            )
+            .order_by(PassHealth.station_id, PassHealth.pass_id.desc())
+        ).all():
+            if row.station_id in seen:
+                continue
+            seen.add(row.station_id)
+            total.add_metric([row.station_id], float(row.channels))
+            working.add_metric([row.station_id], float(row.working_channels))
+            for rail, floor in sorted((row.noise_floor_n or {}).items()):
+                if floor is not None:
+                    noise.add_metric([row.station_id, rail], float(floor))
+        yield from (age, total, working, noise)
 
 
 class Metrics:

@@ -2,7 +2,9 @@
 
 A delivery is a row of ``webhook_deliveries`` (an outbox), queued in the same transaction as the
 alarm change that caused it (:mod:`service.fleet.alarms`): a new ``exceeds`` (``alarm.exceeds``) or
-a reopened alarm (``alarm.reopened``). Workers send them (:func:`deliver_due`, in a thread of its
+a reopened alarm (``alarm.reopened``); and, to the webhooks that name it, ``station.status``: a
+station's status (:mod:`service.fleet.station_health`) changed with an assessed pass, queued in
+the transaction that stored it. Workers send them (:func:`deliver_due`, in a thread of its
 own beside the job loop), so a receiver that is down or slow never holds up ingestion or assessment.
 A delivery that is not answered with a 2xx is retried after ``webhook_retry_base_s``, then twice,
 four times… as long, up to ``webhook_max_attempts``, then marked ``failed``; every attempt is kept
@@ -27,7 +29,7 @@ import logging
 import secrets
 import time
 from dataclasses import dataclass
-from datetime import timedelta
+from datetime import datetime, timedelta
 from typing import Any
 
 import httpx
@@ -47,6 +49,10 @@ from service.store.models import Alarm, Vehicle, Webhook, WebhookDelivery, Wheel
 log = logging.getLogger("scalewatch.webhooks")
 
 EVENTS = ("alarm.exceeds", "alarm.reopened")
+"""The events of a webhook registered without a list: the alarm events."""
+STATION_EVENTS = ("station.status",)
+"""Sent only to webhooks that name them: a station's status changed with an assessed pass."""
+ALL_EVENTS = EVENTS + STATION_EVENTS
 SIGNATURE_HEADER = "Scalewatch-Signature"
 MAX_BACKOFF_S = 3600.0
 
@@ -104,23 +110,69 @@ def _payload(session: Session, alarm: Alarm, event: str) -> dict[str, Any]:
     }
 
 
-def enqueue(session: Session, alarm: Alarm, event: str) -> int:
-    """Queue ``event`` of ``alarm`` for every active webhook that wants it (not committed)."""
-    hooks = [
+def _wanting(session: Session, event: str) -> list[Webhook]:
+    return [
         h
         for h in session.scalars(select(Webhook).where(Webhook.active.is_(True))).all()
         if event in (h.events or EVENTS)
     ]
+
+
+def enqueue(session: Session, alarm: Alarm, event: str) -> int:
+    """Queue ``event`` of ``alarm`` for every active webhook that wants it (not committed)."""
+    hooks = _wanting(session, event)
     if not hooks:
         return 0
-    body = json.dumps(_payload(session, alarm, event), separators=(",", ":"))
+    return _add(session, hooks, event, _payload(session, alarm, event), alarm.id)
+
+
+def enqueue_station_status(
+    session: Session,
+    *,
+    station_id: str,
+    status: str,
+    previous: str,
+    why: str,
+    pass_id: int,
+    recorded_at: datetime,
+) -> int:
+    """Queue ``station.status`` (a station's status changed with an assessed pass) for every
+    active webhook that names it (not committed)."""
+    event = "station.status"
+    hooks = _wanting(session, event)
+    if not hooks:
+        return 0
+    payload = {
+        "event": event,
+        "occurred_at": utcnow().isoformat().replace("+00:00", "Z"),
+        "station": {
+            "id": station_id,
+            "url": f"/api/v1/stations/{station_id}/health",
+            "status": status,
+            "previous": previous,
+            "why": why,
+            "pass_id": pass_id,
+            "recorded_at": recorded_at.isoformat().replace("+00:00", "Z"),
+        },
+    }
+    return _add(session, hooks, event, payload, None)
+
+
+def _add(
+    session: Session,
+    hooks: list[Webhook],
+    event: str,
+    payload: dict[str, Any],
+    alarm_id: int | None,
+) -> int:
+    body = json.dumps(payload, separators=(",", ":"))
     now = utcnow()
     for hook in hooks:
         session.add(
             WebhookDelivery(
                 webhook_id=hook.id,
                 event=event,
-                alarm_id=alarm.id,
+                alarm_id=alarm_id,
                 payload=body,
                 status="pending",
                 attempts=0,

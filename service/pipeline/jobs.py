@@ -24,14 +24,25 @@ from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import and_, or_, select, update
+from sqlalchemy import and_, delete, or_, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.fleet import alarms
+from service.fleet.station_health import CHANNEL_FIELDS, channel_status
+from service.integrations import webhooks
 from service.store.db import utcnow
-from service.store.models import Assessment, Job, Pass, PassVehicle, Vehicle, Wheel
+from service.store.models import (
+    Assessment,
+    ChannelHealthRow,
+    Job,
+    Pass,
+    PassHealth,
+    PassVehicle,
+    Vehicle,
+    Wheel,
+)
 
 
 @dataclass(frozen=True)
@@ -187,12 +198,18 @@ def complete(
     claim: Claim,
     rows: Sequence[dict[str, Any]],
     duration_s: float | None = None,
+    health: dict[str, Any] | None = None,
+    station_window: int = 3,
 ) -> bool:
     """Store the assessments and mark job and pass done, atomically; False if the lease was lost.
 
-    ``rows`` are the per-wheel dicts of the assessor (checked by :mod:`service.pipeline.assessor`).
-    The same transaction opens, updates or reopens the wheels' alarms (:mod:`service.fleet.alarms`)
-    and queues their webhook deliveries.
+    ``rows`` are the per-wheel dicts of the assessor (checked by :mod:`service.pipeline.assessor`);
+    ``health`` the station's health in the pass (``Assessed.health``), stored as the pass's
+    ``pass_health`` and ``channel_health`` rows (replacing an earlier job's) unless a newer job of
+    the pass already stored its own; where that changes the station's status by its channels
+    (:func:`service.fleet.station_health.channel_status` over ``station_window`` passes) it
+    queues ``station.status`` deliveries. The same transaction opens, updates or reopens the
+    wheels' alarms (:mod:`service.fleet.alarms`) and queues their webhook deliveries.
     """
     now = utcnow()
     with sessions() as session:
@@ -216,6 +233,21 @@ def complete(
         assert pass_row is not None
         try:
             readings = _store_assessments(session, pass_row, claim.job_id, rows, now)
+            if health is not None:
+                before = _status_word(session, pass_row.station_id, station_window)
+                if _store_health(session, pass_row, claim.job_id, health, now):
+                    after = channel_status(session, pass_row.station_id, station_window)
+                    word = after[0] if after else "ok"
+                    if word != before:
+                        webhooks.enqueue_station_status(
+                            session,
+                            station_id=pass_row.station_id,
+                            status=word,
+                            previous=before,
+                            why=after[1] if after else "every channel ok",
+                            pass_id=pass_row.id,
+                            recorded_at=pass_row.recorded_at,
+                        )
             if readings:
                 alarms.update_for_pass(session, pass_row, readings)
             pass_row.status = "processed"
@@ -328,6 +360,49 @@ def _store_assessments(
         readings.append((wheel_id, row))
     session.flush()
     return readings if current else []
+
+
+PASS_HEALTH_FIELDS = (
+    "analysed error flags notes quiet_before_m quiet_after_m covered_m wheels_not_covered "
+    "noise_floor_n"
+).split()
+
+
+def _status_word(session: Session, station_id: str, window: int) -> str:
+    found = channel_status(session, station_id, window)
+    return found[0] if found else "ok"
+
+
+def _store_health(
+    session: Session, pass_row: Pass, job_id: int, health: dict[str, Any], now: Any
+) -> bool:
+    """The pass's health as this job found it, unless a newer job's is stored already (False)."""
+    stored = session.scalars(select(PassHealth).where(PassHealth.pass_id == pass_row.id)).first()
+    if stored is not None:
+        if stored.job_id > job_id:
+            return False
+        session.delete(stored)
+        session.execute(delete(ChannelHealthRow).where(ChannelHealthRow.pass_id == pass_row.id))
+        session.flush()
+    channels = list(health.get("channels") or [])
+    session.add(
+        PassHealth(
+            pass_id=pass_row.id,
+            job_id=job_id,
+            station_id=pass_row.station_id,
+            recorded_at=pass_row.recorded_at,
+            channels=len(channels),
+            working_channels=sum(1 for c in channels if c.get("working")),
+            created_at=now,
+            **{name: health.get(name) for name in PASS_HEALTH_FIELDS},
+        )
+    )
+    for channel in channels:
+        session.add(
+            ChannelHealthRow(pass_id=pass_row.id, **{k: channel.get(k) for k in CHANNEL_FIELDS})
+        )
+    session.flush()
+    return True
 
 
 def retry(session: Session, job: Job) -> None:

@@ -20,7 +20,7 @@ from detector.errors import RecordingError
 from detector.passes import Pass as RecordedPass
 from service.integrations import webhooks
 from service.pipeline import jobs
-from service.pipeline.assessor import AssessmentFailed, assess, warm_up
+from service.pipeline.assessor import Assessed, AssessmentFailed, assess_with_health, warm_up
 from service.pipeline.ingest import read_recording
 from service.settings import Settings
 from service.store.db import make_engine, make_sessionmaker
@@ -146,20 +146,27 @@ class Worker:
         heart.start()
         started = time.monotonic()
         try:
-            code, message, rows = self._assess(claim)
+            code, message, assessed = self._assess(claim)
         finally:
             done.set()
             heart.join()
         if lost.is_set():
             log.warning("job %d: lease lost to another worker; result dropped", claim.job_id)
             return
-        if rows is not None:
-            stored = jobs.complete(self.sessions, claim, rows, time.monotonic() - started)
+        if assessed is not None:
+            stored = jobs.complete(
+                self.sessions,
+                claim,
+                assessed.rows,
+                time.monotonic() - started,
+                health=assessed.health,
+                station_window=self.settings.station_health_passes,
+            )
             log.info(
                 "job %d: %s, %d wheels in %.2f s",
                 claim.job_id,
                 "done" if stored else "already done elsewhere",
-                len(rows),
+                len(assessed.rows),
                 time.monotonic() - started,
             )
         else:
@@ -167,7 +174,7 @@ class Worker:
             jobs.fail(self.sessions, claim, code, message, time.monotonic() - started)
             log.warning("job %d failed: %s: %s", claim.job_id, code, message)
 
-    def _assess(self, claim: jobs.Claim) -> tuple[str | None, str | None, list[dict] | None]:
+    def _assess(self, claim: jobs.Claim) -> tuple[str | None, str | None, Assessed | None]:
         with self.sessions() as session:
             pass_row = session.get(Pass, claim.pass_id)
         if pass_row is None:
@@ -183,7 +190,7 @@ class Worker:
         except RecordingError as exc:
             return exc.code.value, exc.message, None
         try:
-            return None, None, assess(recording)
+            return None, None, assess_with_health(recording)
         except AssessmentFailed as exc:
             return exc.code, exc.message, None
 

@@ -14,6 +14,8 @@ a test compares the two.
 - ``jobs``: the work queue (leases with expiry and heartbeat).
 - ``api_keys``: hashed keys and their role. ``idempotency_keys``: ``Idempotency-Key`` replays.
 - ``audit_events``: who did what (uploads, duplicates, retries, keys).
+- ``pass_health`` and ``channel_health``: the station's own health in a pass (migration
+  ``0005``): the pass's quality as the detector saw it, and every pad-load channel's state.
 """
 
 from __future__ import annotations
@@ -58,6 +60,9 @@ ALARM_CLOSE_REASONS = (
     "other",
 )
 DELIVERY_STATUSES = ("pending", "delivered", "failed")
+CHANNEL_STATES = ("ok", "inverted", "dead", "saturated", "low_response", "drifting", "noisy")
+"""A channel's state in a pass: ``ok``, or its worst flag as the detector names it
+(:data:`detector.health.ChannelFlag`), in this order of precedence."""
 
 # Lengths of the text columns that hold what clients send: the one place the API's bounds
 # (service/api/fields.py) and ingestion's checks of a recording's identifiers come from.
@@ -429,3 +434,63 @@ class WebhookDelivery(Base):
     attempt_log: Mapped[list[dict[str, Any]]] = mapped_column(JSON, default=list)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     delivered_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class PassHealth(Base):
+    """The station's health in one pass, as its newest successful job's analysis saw it.
+
+    ``analysed`` false: the pass could not be taken apart (``error`` says why; no channels). The
+    quality fields are the detector's (:class:`detector.analysis.PassAnalysis`): its pass flags
+    (``short_quiet_recording``), its notes, the quiet recording before and after the train, the
+    observable zone of each rail (``covered_m``) and how many wheels' revolutions it did not
+    cover, each rail's noise floor of the dynamic part.
+    """
+
+    __tablename__ = "pass_health"
+    __table_args__ = (Index("ix_pass_health_station_recorded", "station_id", "recorded_at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    pass_id: Mapped[int] = mapped_column(ForeignKey("passes.id", ondelete="CASCADE"), unique=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"))
+    station_id: Mapped[str] = mapped_column(String(STATION_ID_LENGTH))
+    recorded_at: Mapped[datetime] = mapped_column(UTCDateTime)
+    analysed: Mapped[bool] = mapped_column(Boolean)
+    error: Mapped[str | None] = mapped_column(Text)
+    flags: Mapped[list[str]] = mapped_column(JSON, default=list)
+    notes: Mapped[list[str]] = mapped_column(JSON, default=list)
+    quiet_before_m: Mapped[float | None] = mapped_column(Float)
+    quiet_after_m: Mapped[float | None] = mapped_column(Float)
+    covered_m: Mapped[dict[str, float] | None] = mapped_column(JSON)
+    wheels_not_covered: Mapped[int] = mapped_column(Integer, default=0)
+    noise_floor_n: Mapped[dict[str, float] | None] = mapped_column(JSON)
+    channels: Mapped[int] = mapped_column(Integer, default=0)
+    working_channels: Mapped[int] = mapped_column(Integer, default=0)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class ChannelHealthRow(Base):
+    """One pad-load channel in one pass (:class:`detector.health.ChannelHealth`): its state,
+    the detector's flags and figures, and whether the analysis used it (``used``) and judged
+    impacts with it (``working``: used, neither noisy nor low in response)."""
+
+    __tablename__ = "channel_health"
+    __table_args__ = (
+        UniqueConstraint("pass_id", "sleeper", "rail"),
+        CheckConstraint(_in("rail", SIDES), name="rail"),
+        CheckConstraint(_in("state", CHANNEL_STATES), name="state"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    pass_id: Mapped[int] = mapped_column(ForeignKey("passes.id", ondelete="CASCADE"))
+    sleeper: Mapped[int] = mapped_column(Integer)
+    rail: Mapped[str] = mapped_column(String(10))
+    state: Mapped[str] = mapped_column(String(20))
+    flags: Mapped[list[str]] = mapped_column(JSON, default=list)
+    used: Mapped[bool] = mapped_column(Boolean)
+    working: Mapped[bool] = mapped_column(Boolean)
+    noise_n: Mapped[float | None] = mapped_column(Float)
+    offset_n: Mapped[float | None] = mapped_column(Float)
+    drift_n_per_s: Mapped[float | None] = mapped_column(Float)
+    relative_response: Mapped[float | None] = mapped_column(Float)
+    saturated_fraction: Mapped[float | None] = mapped_column(Float)
+    message: Mapped[str | None] = mapped_column(Text)

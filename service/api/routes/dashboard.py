@@ -19,7 +19,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import FileResponse, JSONResponse
 from starlette.staticfiles import StaticFiles
 
-from service.api.deps import ERRORS, FleetReadDep, SessionDep, error, require
+from service.api.deps import ERRORS, FleetReadDep, SessionDep, SettingsDep, error, require
 from service.api.fields import WheelId
 from service.api.schemas import ErrorBody, Me, Overview, WheelAssessment
 from service.fleet import dashboard_data
@@ -93,6 +93,7 @@ def me(principal: AnyKeyDep, session: SessionDep) -> dict[str, Any]:
 def get_overview(
     _: FleetReadDep,
     session: SessionDep,
+    settings: SettingsDep,
     hours: Annotated[float, Query(gt=0, le=24 * 31, description="the window [h]")] = 24.0,
     passes: Annotated[int, Query(ge=1, le=1000, description="passes listed at most")] = 100,
     alarms: Annotated[int, Query(ge=1, le=1000, description="alarms listed at most")] = 200,
@@ -101,7 +102,13 @@ def get_overview(
     window, the passes recorded or received in the window (newest first, each with its worst
     level and strictest speed limit), and the open and acknowledged alarms (worst level first)
     with the estimate's interval and the rule. ``version`` changes when any of it may have."""
-    body = dashboard_data.overview(session, hours=hours, pass_limit=passes, alarm_limit=alarms)
+    body = dashboard_data.overview(
+        session,
+        hours=hours,
+        pass_limit=passes,
+        alarm_limit=alarms,
+        channel_window=settings.station_health_passes,
+    )
     return FastJSON(body)
 
 

@@ -57,7 +57,8 @@ def create_webhook(
 ) -> dict[str, Any]:
     """A receiver URL and the secret its deliveries are signed with (generated when not given;
     the answer shows it, once). Every new ``exceeds`` alarm (``alarm.exceeds``) and every
-    reopened alarm (``alarm.reopened``) is POSTed to it, signed, with retries.
+    reopened alarm (``alarm.reopened``) is POSTed to it, signed, with retries; a station's
+    status change (``station.status``) too where ``events`` names it.
 
     The URL must be one the operator allows (422 otherwise, its code naming the reason):
     ``https`` (``http`` only with ``SCALEWATCH_WEBHOOK_ALLOW_HTTP``), no credentials, a host

@@ -19,6 +19,10 @@ JobStatus = Literal["queued", "running", "succeeded", "failed"]
 Role = Literal["read", "ingest", "maintenance", "admin"]
 
 
+StationHealthWord = Literal["ok", "degraded", "failing", "silent"]
+"""A station's status (the dashboard's overview, ``/stations/{id}/health``)."""
+
+
 T = "2025-03-01T12:00:00.250000Z"
 
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Any
 
 from pydantic import BaseModel, Field
 
-from service.api.schemas.common import Level, Role, T, examples
+from service.api.schemas.common import Level, Role, StationHealthWord, T, examples
 from service.api.schemas.passes import PassSummary
 
 
@@ -21,9 +21,6 @@ class Me(BaseModel):
     role: Role
     name: str | None
     prefix: str
-
-
-StationHealthWord = Literal["ok", "degraded", "failing", "silent"]
 
 
 class StationOverview(BaseModel):

@@ -10,6 +10,7 @@ from pydantic import BaseModel, Field
 from service.api.fields import StationId, Time
 from service.api.schemas.common import Level, PassStatus, T, examples
 from service.api.schemas.jobs import JobOut
+from service.api.schemas.stations import PassHealthOut
 
 
 class PassAccepted(BaseModel):
@@ -191,6 +192,11 @@ class PassReport(PassSummary):
     summary: ReportSummary
     sort: Literal["consist", "severity"]
     vehicles: list[VehicleReport]
+    health: PassHealthOut | None = Field(
+        None,
+        description="the station's health in the pass: every pad-load channel's state and the "
+        "pass's quality, as the assessment's analysis found them (none before it is assessed)",
+    )
     assessments: list[AssessmentVersion] | None = Field(
         None, description="with ?history=true: every assessment of the pass, newest first"
     )

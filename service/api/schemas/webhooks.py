@@ -22,7 +22,7 @@ WebhookUrl = Annotated[AnyHttpUrl, UrlConstraints(max_length=URL_LENGTH), AfterV
 """A receiver's URL, no longer than the column that keeps it."""
 
 
-WebhookEvent = Literal["alarm.exceeds", "alarm.reopened"]
+WebhookEvent = Literal["alarm.exceeds", "alarm.reopened", "station.status"]
 
 
 DeliveryStatus = Literal["pending", "delivered", "failed"]
@@ -34,7 +34,10 @@ class WebhookCreate(BaseModel):
     )
     url: WebhookUrl
     secret: Name | None = Field(None, min_length=16, description="empty: one is generated")
-    events: list[WebhookEvent] | None = Field(None, description="empty: every event")
+    events: list[WebhookEvent] | None = Field(
+        None,
+        description="empty: every alarm event (station.status only where it is named)",
+    )
     description: Name | None = None
 
 
