@@ -13,11 +13,13 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
@@ -275,3 +277,33 @@ def wait_for(predicate: Any, timeout: float = 30, step: float = 0.05) -> Any:
             return value
         time.sleep(step)
     raise AssertionError(f"not true after {timeout} s")
+
+
+class Receiver:
+    """A webhook receiver: ``http.server`` in a thread; answers the codes of ``script`` in turn
+    (then 200) and keeps what it got."""
+
+    def __init__(self, port: int, script: Sequence[int] = ()) -> None:
+        self.got: list[tuple[dict[str, str], bytes, int]] = []
+        self.script = list(script)
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_POST(self) -> None:
+                body = self.rfile.read(int(self.headers.get("Content-Length", "0")))
+                code = outer.script.pop(0) if outer.script else 200
+                outer.got.append(({k.lower(): v for k, v in self.headers.items()}, body, code))
+                self.send_response(code)
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+
+            def log_message(self, *args: Any) -> None:
+                pass
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()

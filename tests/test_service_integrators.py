@@ -14,13 +14,11 @@ import signal
 import subprocess
 import sys
 import tarfile
-import threading
 import time
 import uuid
 import zipfile
 from collections.abc import Iterator
 from datetime import timedelta
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +29,15 @@ from detector.recording import Pass, pass_to_json, read_pass, write_pass
 from service.integrations.webhooks import verify
 from service.pipeline import jobs
 from tests.fleet_helpers import Fleet, now, parse_csv, take, wheel
-from tests.service_helpers import ROOT, free_port, multipart, station_mcap, station_pass, wait_for
+from tests.service_helpers import (
+    ROOT,
+    Receiver,
+    free_port,
+    multipart,
+    station_mcap,
+    station_pass,
+    wait_for,
+)
 from tests.test_recording import VendorFile
 
 DAY = timedelta(days=1)
@@ -43,36 +49,6 @@ def _vid() -> str:
 
 def _station() -> str:
     return f"I-{uuid.uuid4().hex[:8]}"
-
-
-class Receiver:
-    """A webhook receiver: ``http.server`` in a thread; answers the codes of ``script`` in turn
-    (then 200) and keeps what it got."""
-
-    def __init__(self, port: int, script: list[int]) -> None:
-        self.got: list[tuple[dict[str, str], bytes, int]] = []
-        self.script = list(script)
-        outer = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_POST(self) -> None:
-                body = self.rfile.read(int(self.headers.get("Content-Length", "0")))
-                code = outer.script.pop(0) if outer.script else 200
-                outer.got.append(({k.lower(): v for k, v in self.headers.items()}, body, code))
-                self.send_response(code)
-                self.send_header("Content-Length", "0")
-                self.end_headers()
-
-            def log_message(self, *args: Any) -> None:
-                pass
-
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-        self.thread.start()
-
-    def close(self) -> None:
-        self.httpd.shutdown()
-        self.httpd.server_close()
 
 
 def _deliveries(fleet: Fleet, hook_id: int) -> list[dict[str, Any]]:

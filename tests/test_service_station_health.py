@@ -12,10 +12,8 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import threading
 from collections.abc import Iterator
 from datetime import datetime, timedelta
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +25,7 @@ from detector.recording import read_pass, write_pass
 from service.integrations.webhooks import verify
 from tests.service_helpers import (
     ROOT,
+    Receiver,
     Server,
     database_for,
     free_port,
@@ -278,33 +277,6 @@ def test_a_station_quiet_longer_than_its_interval_is_silent(database: str, tmp_p
         server.stop()
 
 
-class Receiver:
-    """A webhook receiver: ``http.server`` in a thread, answering 200, keeping what it got."""
-
-    def __init__(self, port: int) -> None:
-        self.got: list[tuple[dict[str, str], bytes]] = []
-        outer = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_POST(self) -> None:
-                body = self.rfile.read(int(self.headers.get("Content-Length", "0")))
-                outer.got.append(({k.lower(): v for k, v in self.headers.items()}, body))
-                self.send_response(200)
-                self.send_header("Content-Length", "0")
-                self.end_headers()
-
-            def log_message(self, *args: Any) -> None:
-                pass
-
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-        self.thread.start()
-
-    def close(self) -> None:
-        self.httpd.shutdown()
-        self.httpd.server_close()
-
-
 @pytest.mark.parametrize("database", ["sqlite", "postgresql"], indirect=True)
 def test_a_station_status_change_is_a_webhook_event(database: str, tmp_path: Path) -> None:
     settings = {
@@ -339,7 +311,7 @@ def test_a_station_status_change_is_a_webhook_event(database: str, tmp_path: Pat
         service.processed(_mcap(HEALTHY, station, later_h=1.0))
         wait_for(lambda: len(receiver.got) >= 2, timeout=30)
         events = []
-        for headers, body in receiver.got:
+        for headers, body, _code in receiver.got:
             assert verify(secret, headers["scalewatch-signature"], body)
             events.append(json.loads(body))
         assert [e["event"] for e in events] == ["station.status", "station.status"]
