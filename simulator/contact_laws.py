@@ -25,14 +25,19 @@ C_H·δ^(3/2)), and the penetration rate is Ω·∂z/∂φ.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from simulator import halfspace as hs
+from simulator import wheel as wheel_module
 from simulator.hertz import curvature_sums, effective_modulus, hertz_ellipse
 from simulator.params import ContactParams, TrackParams, WheelParams
 from simulator.wheel import TWO_PI, WheelProfile
@@ -241,17 +246,74 @@ def contact_profile(
         return trajectory_profile(profile, half)
     e_star = effective_modulus(contact.e_w, contact.nu_w, track.e_r, track.nu_r)
     _, b_cur = curvature_sums(wheel.r_w, track.rail_crown_radius, contact.wheel_transverse_radius)
-    key = (wheel.model_dump_json(), c_h, e_star, b_cur, half)
-    fit = _FITS.get(key)
-    if fit is None:
-        fit = halfspace_fit(profile, c_h, e_star, b_cur, half)
-        if len(_FITS) >= FIT_CACHE_SIZE:
-            _FITS.pop(next(iter(_FITS)))
-        _FITS[key] = fit
-    return halfspace_profile(profile, fit)
+    return halfspace_profile(profile, cached_fit(profile, wheel, c_h, e_star, b_cur, half))
 
 
 FIT_CACHE_SIZE = 256
-_FITS: dict[tuple[str, float, float, float, float], HalfSpaceFit] = {}
-"""The half-space fits of this process, by wheel, C_H, E*, B and contact half-length: the fit
-depends on none of speed, load, track or position, so a library's runs of one defect share it."""
+_FITS: dict[str, HalfSpaceFit] = {}
+"""The half-space fits this process has used, by :func:`fit_key`."""
+
+
+def fit_key(wheel: WheelParams, c_h: float, e_star: float, b_cur: float, half: float) -> str:
+    """Hash of what a half-space fit depends on: the wheel (its radius and defects), C_H, E*,
+    the transverse curvature, the contact line's half-length, the fit's settings and the code
+    that makes it — none of speed, load, track or position, so every run of a library on one
+    defect shares it."""
+    digest = hashlib.sha256(wheel.model_dump_json().encode())
+    settings = (c_h, e_star, b_cur, half, HALFSPACE_ROLL_STEP, HALFSPACE_ELEMENT, HALFSPACE_LOADS)
+    digest.update(repr(settings).encode())
+    for module in (__file__, hs.__file__, wheel_module.__file__):
+        digest.update(Path(module).read_bytes())
+    return digest.hexdigest()[:32]
+
+
+def cached_fit(
+    profile: WheelProfile,
+    wheel: WheelParams,
+    c_h: float,
+    e_star: float,
+    b_cur: float,
+    half: float,
+    cache_dir: Path | None = None,
+) -> HalfSpaceFit:
+    """:func:`halfspace_fit`, kept on disk like the modal track (``cache_dir``, else
+    ``$SCALEWATCH_CACHE_DIR`` or ``~/.cache/scalewatch``, under ``halfspace/``; written atomically)
+    and in this process: a fit costs seconds, and the processes of a library build share it."""
+    key = fit_key(wheel, c_h, e_star, b_cur, half)
+    fit = _FITS.get(key)
+    if fit is not None:
+        return fit
+    root = cache_dir or Path(
+        os.environ.get("SCALEWATCH_CACHE_DIR", Path.home() / ".cache" / "scalewatch")
+    )
+    path = root / "halfspace" / f"{key}.npz"
+    fit = _read_fit(path)
+    if fit is None:
+        fit = halfspace_fit(profile, c_h, e_star, b_cur, half)
+        _write_fit(path, fit)
+    if len(_FITS) >= FIT_CACHE_SIZE:
+        _FITS.pop(next(iter(_FITS)))
+    _FITS[key] = fit
+    return fit
+
+
+def _read_fit(path: Path) -> HalfSpaceFit | None:
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as data:
+            return HalfSpaceFit(**{name: data[name] for name in HalfSpaceFit.__dataclass_fields__})
+    except (OSError, ValueError, KeyError):
+        return None  # unreadable (a partial copy, an old layout): fit again
+
+
+def _write_fit(path: Path, fit: HalfSpaceFit) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **{name: getattr(fit, name) for name in HalfSpaceFit.__dataclass_fields__})
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

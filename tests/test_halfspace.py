@@ -9,6 +9,7 @@ non-Hertzian contact with a singular edge), and the complementarity conditions t
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,3 +178,36 @@ def test_the_hertz_shortcut_agrees_with_the_solve() -> None:
         f_fast = fast_fit.stiffness * (delta + fast_fit.lift) ** 1.5
         f_solved = solved.stiffness * (delta + solved.lift) ** 1.5
         np.testing.assert_allclose(f_fast[shortcut], f_solved[shortcut], rtol=0.01)
+
+
+def test_fits_are_kept_on_disk_and_shared(tmp_path: Path) -> None:
+    """A library build's processes share each defect's fit through the cache directory: the
+    file a first fit writes gives a second (in a process that has not fitted it) the same
+    arrays, and a file that cannot be read is fitted again, not trusted."""
+    from simulator import contact_laws
+
+    wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.5e-3, length=0.05),))
+    profile = WheelProfile.from_params(wheel)
+    c_h = hertz_constant(
+        wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
+        e_rail=210e9, nu_rail=0.3,
+    )  # fmt: skip
+    half = contact_half_length(ContactParams(), wheel)
+    args = (profile, wheel, c_h, E_STAR, B_CUR, half)
+    first = contact_laws.cached_fit(*args, cache_dir=tmp_path)
+    files = list((tmp_path / "halfspace").glob("*.npz"))
+    assert len(files) == 1 and first.phi.size > 0
+    contact_laws._FITS.clear()  # as another process would start
+    again = contact_laws.cached_fit(*args, cache_dir=tmp_path)
+    for name in ("phi", "lift", "stiffness", "fit_error"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(first, name))
+    files[0].write_bytes(b"not an npz")
+    contact_laws._FITS.clear()
+    refit = contact_laws.cached_fit(*args, cache_dir=tmp_path)
+    np.testing.assert_array_equal(refit.lift, first.lift)
+    # another wheel is another file
+    other = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.0e-3, length=0.05),))
+    contact_laws.cached_fit(
+        WheelProfile.from_params(other), other, c_h, E_STAR, B_CUR, half, cache_dir=tmp_path
+    )
+    assert len(list((tmp_path / "halfspace").glob("*.npz"))) == 2
