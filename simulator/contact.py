@@ -149,15 +149,17 @@ class LineContact:
         self.rail_dofs = rail_dofs  # (n_nodes, 2): global DOFs (w, θ) of each rail node
         self.z1_dof = z1_dof
         self.phi_dof = phi_dof
-        n_tab = len(profile.table) - 1
-        self._table_pos = self.alpha * (n_tab / (2 * np.pi))
+        # where each point reads the profile, relative to φ: its material angle α_j, or, for an
+        # equivalent profile (simulator.contact_laws), the wheel's rotation itself
+        self._read_angle = self.alpha
         self.roll = 1.0
         if profile.pointwise:
-            # an equivalent profile (simulator.contact_laws): every point reads it at φ
-            self._table_pos = np.zeros_like(self.alpha)
+            self._read_angle = np.zeros_like(self.alpha)
             self.cos_alpha = np.ones_like(self.alpha)
             self.tan_alpha = np.zeros_like(self.alpha)
             self.roll = 0.0
+        n_tab = len(profile.table) - 1
+        self._table_pos = self._read_angle * (n_tab / (2 * np.pi))
         # depression of the rail top along the track (welds, roughness); one zero: a smooth rail
         self.rail_table, self.rail_step = rail_surface or (np.zeros(1), 1.0)
         self._reg = 0 if params.friction_regularisation == "atan" else 1
@@ -262,9 +264,7 @@ class LineContact:
         reaches below (+) or stays above (−) a round wheel's [m]. With ``wheel_x`` and a rail
         surface that is not smooth, the largest g − r(x) over the line (the rail's depression r
         there counts as the wheel's being higher)."""
-        dev, _ = self.profile.deviation(
-            self._table_pos * (2 * np.pi / (len(self.profile.table) - 1)) + phi
-        )
+        dev, _ = self.profile.deviation(self._read_angle + phi)
         gap = -(self.xi**2) / (2 * self.r_w) + dev * self.cos_alpha
         if wheel_x is not None and len(self.rail_table) > 1:
             x = np.arange(len(self.rail_table)) * self.rail_step

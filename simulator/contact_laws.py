@@ -25,6 +25,7 @@ C_H·δ^(3/2)), and the penetration rate is Ω·∂z/∂φ.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -242,6 +243,8 @@ def contact_profile(
     profile = WheelProfile.from_params(wheel)
     if contact.law == "line":
         return profile
+    if profile.healthy:
+        return replace(profile, pointwise=True)  # round: both laws are Hertz's, z = 0, s = 1
     if contact.law == "trajectory":
         return trajectory_profile(profile, half)
     e_star = effective_modulus(contact.e_w, contact.nu_w, track.e_r, track.nu_r)
@@ -262,9 +265,17 @@ def fit_key(wheel: WheelParams, c_h: float, e_star: float, b_cur: float, half: f
     digest = hashlib.sha256(wheel.model_dump_json().encode())
     settings = (c_h, e_star, b_cur, half, HALFSPACE_ROLL_STEP, HALFSPACE_ELEMENT, HALFSPACE_LOADS)
     digest.update(repr(settings).encode())
+    digest.update(_code_digest())
+    return digest.hexdigest()[:32]
+
+
+@functools.cache
+def _code_digest() -> bytes:
+    """Hash of the code a fit runs (read once per process)."""
+    digest = hashlib.sha256()
     for module in (__file__, hs.__file__, wheel_module.__file__):
         digest.update(Path(module).read_bytes())
-    return digest.hexdigest()[:32]
+    return digest.digest()
 
 
 def cached_fit(

@@ -187,29 +187,3 @@ def wheel_rail_separation(
     dev, _ = profile.deviation(phi + alpha)
     along = grid.x**2 / (2.0 * r_w) - dev * np.cos(alpha)
     return along[None, :] + transverse_curvature * grid.y[:, None] ** 2
-
-
-def approach_for_force(
-    grid: HalfSpaceGrid, separation: FloatArray, force: float, rel_tol: float = 1e-6
-) -> ContactSolution:
-    """The solve whose total force is ``force`` [N] (the approach found by bisection on the
-    monotone force–approach relation, refined by the secant)."""
-    lo = float(separation.min())
-    hi = lo + 1e-5
-    sol_hi = solve_normal_contact(grid, separation, hi)
-    while sol_hi.force < force:
-        lo, hi = hi, lo + 2.0 * (hi - lo)
-        sol_hi = solve_normal_contact(grid, separation, hi)
-    f_lo = 0.0
-    sol = sol_hi
-    for _ in range(60):
-        mid = lo + (hi - lo) * (force - f_lo) / (sol_hi.force - f_lo) if sol_hi.force > f_lo else hi
-        mid = min(max(mid, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
-        sol = solve_normal_contact(grid, separation, mid)
-        if abs(sol.force - force) <= rel_tol * force:
-            return sol
-        if sol.force < force:
-            lo, f_lo = mid, sol.force
-        else:
-            hi, sol_hi = mid, sol
-    return sol

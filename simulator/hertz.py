@@ -56,12 +56,7 @@ def hertz_constant(
     if ratio - 1.0 < 1e-9:
         return (4.0 / 3.0) * e_star * math.sqrt(1.0 / (2.0 * small))
 
-    # scipy's ellipk/ellipe take the parameter m = e².
-    def mismatch(m: float) -> float:
-        k_int, e_int = ellipk(m), ellipe(m)
-        return (e_int / (1.0 - m) - k_int) / (k_int - e_int) - ratio
-
-    m = brentq(mismatch, 1e-12, 1.0 - 1e-15, xtol=1e-16, rtol=1e-15)
+    m = _ellipse_parameter(ratio)
     k_int, e_int = ellipk(m), ellipe(m)
     return float(
         (2.0 / 3.0)
@@ -70,6 +65,17 @@ def hertz_constant(
         * math.sqrt(k_int - e_int)
         / (k_int**1.5 * math.sqrt(small * m))
     )
+
+
+def _ellipse_parameter(ratio: float) -> float:
+    """e² of the contact ellipse for curvatures in the ratio B/A = ``ratio`` > 1:
+    B/A = [E/k² − K] / [K − E] (Johnson eq. 3.63; scipy's ellipk/ellipe take m = e²)."""
+
+    def mismatch(m: float) -> float:
+        k_int, e_int = ellipk(m), ellipe(m)
+        return (e_int / (1.0 - m) - k_int) / (k_int - e_int) - ratio
+
+    return float(brentq(mismatch, 1e-12, 1.0 - 1e-15, xtol=1e-16, rtol=1e-15))
 
 
 def hertz_constant_approximate(
@@ -112,12 +118,7 @@ def hertz_ellipse(
         b = a
         delta = a * a / radius
     else:
-
-        def mismatch(m: float) -> float:
-            k_int, e_int = ellipk(m), ellipe(m)
-            return (e_int / (1.0 - m) - k_int) / (k_int - e_int) - large / small
-
-        m = brentq(mismatch, 1e-12, 1.0 - 1e-15, xtol=1e-16, rtol=1e-15)
+        m = _ellipse_parameter(large / small)
         k_int, e_int = float(ellipk(m)), float(ellipe(m))
         a = (3.0 * force * (k_int - e_int) / (2.0 * math.pi * e_star * small * m)) ** (1.0 / 3.0)
         b = a * math.sqrt(1.0 - m)

@@ -24,6 +24,10 @@ from simulator.wheel import WheelProfile
 E_STAR = effective_modulus(210e9, 0.3, 210e9, 0.3)
 R_W, R_CROWN = 0.46, 0.30
 A_CUR, B_CUR = curvature_sums(R_W, R_CROWN, None)
+C_H = hertz_constant(
+    wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
+    e_rail=210e9, nu_rail=0.3,
+)  # fmt: skip
 
 
 def _hertz_solve(force: float, h: float) -> tuple[hs.HalfSpaceGrid, hs.ContactSolution]:
@@ -53,13 +57,9 @@ def test_round_wheel_gives_hertz_load_approach_length_and_peak(force: float) -> 
 
 
 def test_hertz_constant_follows_from_the_half_space() -> None:
-    c_h = hertz_constant(
-        wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
-        e_rail=210e9, nu_rail=0.3,
-    )  # fmt: skip
     _, _, delta, _ = hertz_ellipse(A_CUR, B_CUR, E_STAR, 150e3)
     _, sol = _hertz_solve(150e3, h=0.5e-3)
-    assert sol.force == pytest.approx(c_h * delta**1.5, rel=0.01)
+    assert sol.force == pytest.approx(C_H * delta**1.5, rel=0.01)
 
 
 def test_rigid_flat_punch_gives_boussinesq_force() -> None:
@@ -120,14 +120,10 @@ def test_halfspace_fit_on_the_scale_top_is_hertz_for_the_local_curvature() -> No
     must be Hertz's C_H(A_local, B)/C_H(A, B) and the lift the scale's height."""
     height, length = 1.0e-3, 0.15
     profile = _scale_profile(height, length)
-    c_h = hertz_constant(
-        wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
-        e_rail=210e9, nu_rail=0.3,
-    )  # fmt: skip
     wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=height, length=length),))
     half = contact_half_length(ContactParams(), wheel)
     fit = halfspace_fit(
-        profile, c_h, E_STAR, B_CUR, half, roll_step=5e-3, loads=(60e3, 150e3),
+        profile, C_H, E_STAR, B_CUR, half, roll_step=5e-3, loads=(60e3, 150e3),
         quadratic_tolerance=0.0,  # solve the half-space at every rotation
     )  # fmt: skip
     top = int(np.argmax(fit.lift))
@@ -138,7 +134,7 @@ def test_halfspace_fit_on_the_scale_top_is_hertz_for_the_local_curvature() -> No
     _, _, d_local, _ = hertz_ellipse(local_a, B_CUR, E_STAR, 100e3)
     c_local = 100e3 / d_local**1.5
     assert fit.lift[top] == pytest.approx(height, abs=0.03e-3)
-    assert fit.stiffness[top] * c_h == pytest.approx(c_local, rel=0.02)
+    assert fit.stiffness[top] * C_H == pytest.approx(c_local, rel=0.02)
     assert fit.fit_error[top] < 0.01
 
 
@@ -162,19 +158,15 @@ def test_the_hertz_shortcut_agrees_with_the_solve() -> None:
     """Where the gap is a parabola over the patch the fit takes Hertz's formulas instead of
     solving: at every rotation of a long scale, both give the same force within 1 %."""
     profile = _scale_profile(1.0e-3, 0.15)
-    c_h = hertz_constant(
-        wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
-        e_rail=210e9, nu_rail=0.3,
-    )  # fmt: skip
     wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.0e-3, length=0.15),))
     half = contact_half_length(ContactParams(), wheel)
     kw = {"roll_step": 4e-3, "loads": (40e3, 200e3)}
-    fast_fit = halfspace_fit(profile, c_h, E_STAR, B_CUR, half, **kw)  # type: ignore[arg-type]
-    solved = halfspace_fit(profile, c_h, E_STAR, B_CUR, half, quadratic_tolerance=0.0, **kw)  # type: ignore[arg-type]
+    fast_fit = halfspace_fit(profile, C_H, E_STAR, B_CUR, half, **kw)  # type: ignore[arg-type]
+    solved = halfspace_fit(profile, C_H, E_STAR, B_CUR, half, quadratic_tolerance=0.0, **kw)  # type: ignore[arg-type]
     shortcut = fast_fit.fit_error == 0.0
     assert shortcut.any() and (~shortcut).any()  # the round tread beside it; the scale solved
     for load in (40e3, 200e3):
-        delta = (load / c_h) ** (2.0 / 3.0)
+        delta = (load / C_H) ** (2.0 / 3.0)
         f_fast = fast_fit.stiffness * (delta + fast_fit.lift) ** 1.5
         f_solved = solved.stiffness * (delta + solved.lift) ** 1.5
         np.testing.assert_allclose(f_fast[shortcut], f_solved[shortcut], rtol=0.01)
@@ -188,12 +180,8 @@ def test_fits_are_kept_on_disk_and_shared(tmp_path: Path) -> None:
 
     wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.5e-3, length=0.05),))
     profile = WheelProfile.from_params(wheel)
-    c_h = hertz_constant(
-        wheel_radius=R_W, rail_crown_radius=R_CROWN, e_wheel=210e9, nu_wheel=0.3,
-        e_rail=210e9, nu_rail=0.3,
-    )  # fmt: skip
     half = contact_half_length(ContactParams(), wheel)
-    args = (profile, wheel, c_h, E_STAR, B_CUR, half)
+    args = (profile, wheel, C_H, E_STAR, B_CUR, half)
     first = contact_laws.cached_fit(*args, cache_dir=tmp_path)
     files = list((tmp_path / "halfspace").glob("*.npz"))
     assert len(files) == 1 and first.phi.size > 0
@@ -208,6 +196,6 @@ def test_fits_are_kept_on_disk_and_shared(tmp_path: Path) -> None:
     # another wheel is another file
     other = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.0e-3, length=0.05),))
     contact_laws.cached_fit(
-        WheelProfile.from_params(other), other, c_h, E_STAR, B_CUR, half, cache_dir=tmp_path
+        WheelProfile.from_params(other), other, C_H, E_STAR, B_CUR, half, cache_dir=tmp_path
     )
     assert len(list((tmp_path / "halfspace").glob("*.npz"))) == 2

@@ -40,6 +40,8 @@ PASS_FIELDS = (
     "analysed error flags notes quiet_before_m quiet_after_m covered_m wheels_not_covered "
     "noise_floor_n channels working_channels"
 ).split()
+COUNTED_PASS_FIELDS = ("channels", "working_channels")
+"""The pass fields counted from its channels when it is stored; the others are the detector's."""
 CHANNEL_FIELDS = (
     "sleeper rail state flags used working noise_n offset_n drift_n_per_s relative_response "
     "saturated_fraction message"
@@ -160,6 +162,16 @@ def pass_health(session: Session | Connection, pass_id: int) -> dict[str, Any] |
     return {**health, "channel_states": [dict(c) for c in channels]}
 
 
+def _why(status: str, passes: list[_Pass], window: int) -> str:
+    """Why the station has ``status`` by its newest ``passes`` (newest first, at least one)."""
+    if status == "failing":
+        return failing_reason(passes[0].health) or ""
+    if status == "degraded":
+        return _degraded_why(passes[:window])
+    n = min(window, len(passes))
+    return f"every channel ok in the last {n} pass{'' if n == 1 else 'es'}"
+
+
 def channel_status(session: Session, station_id: str, window: int) -> tuple[str, str] | None:
     """``("failing", why)`` or ``("degraded", why)`` by the channels of the station's last
     ``window`` assessed passes (the module's rules, without ``silent``); None when they were
@@ -168,11 +180,7 @@ def channel_status(session: Session, station_id: str, window: int) -> tuple[str,
     if not passes:
         return None
     status = _status_at(passes, 0, window)
-    if status == "failing":
-        return status, failing_reason(passes[0].health) or ""
-    if status == "degraded":
-        return status, _degraded_why(passes)
-    return None
+    return None if status == "ok" else (status, _why(status, passes, window))
 
 
 def station_status(
@@ -183,11 +191,13 @@ def station_status(
     expected_interval_s: float,
     now: datetime | None = None,
     passes: list[_Pass] | None = None,
+    last: datetime | None = None,
 ) -> dict[str, Any]:
-    """``status``, ``since`` and ``why`` of a station (the module's rules)."""
+    """``status``, ``since`` and ``why`` of a station (the module's rules); ``passes`` and
+    ``last`` (:func:`last_activity`) when the caller has them already."""
     now = now or utcnow()
     passes = passes if passes is not None else _recent(session, station.id, SCAN_PASSES)
-    last = last_activity(session, station)
+    last = last if last is not None else last_activity(session, station)
     interval = timedelta(seconds=expected_interval_s)
     if last is None or now - last > interval:
         since = (last or station.created_at) + interval
@@ -205,14 +215,7 @@ def station_status(
     while run + 1 < len(passes) and _status_at(passes, run + 1, window) == status:
         run += 1
     since = passes[run].health.recorded_at
-    if status == "failing":
-        why = failing_reason(passes[0].health) or ""
-    elif status == "degraded":
-        why = _degraded_why(passes[:window])
-    else:
-        n = min(window, len(passes))
-        why = f"every channel ok in the last {n} pass{'' if n == 1 else 'es'}"
-    return {"status": status, "since": since, "why": why}
+    return {"status": status, "since": since, "why": _why(status, passes, window)}
 
 
 def station_health(
@@ -227,6 +230,7 @@ def station_health(
     """The answer of ``GET /stations/{id}/health``: the status, each channel's latest state and
     its history over the last ``history`` assessed passes, and those passes' quality."""
     passes = _recent(session, station.id, max(SCAN_PASSES, history))
+    last = last_activity(session, station)
     status = station_status(
         session,
         station,
@@ -234,6 +238,7 @@ def station_health(
         expected_interval_s=expected_interval_s,
         now=now,
         passes=passes,
+        last=last,
     )
     shown = passes[:history]
     channels: dict[tuple[str, int], dict[str, Any]] = {}
@@ -266,7 +271,7 @@ def station_health(
         "station_id": station.id,
         "name": station.name,
         **status,
-        "last_pass_at": last_activity(session, station),
+        "last_pass_at": last,
         "expected_interval_s": expected_interval_s,
         "window_passes": window,
         "channels": sorted(channels.values(), key=lambda c: (c["sleeper"], c["rail"])),

@@ -30,7 +30,12 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.fleet import alarms
-from service.fleet.station_health import CHANNEL_FIELDS, channel_status
+from service.fleet.station_health import (
+    CHANNEL_FIELDS,
+    COUNTED_PASS_FIELDS,
+    PASS_FIELDS,
+    channel_status,
+)
 from service.integrations import webhooks
 from service.store.db import utcnow
 from service.store.models import (
@@ -362,10 +367,7 @@ def _store_assessments(
     return readings if current else []
 
 
-PASS_HEALTH_FIELDS = (
-    "analysed error flags notes quiet_before_m quiet_after_m covered_m wheels_not_covered "
-    "noise_floor_n"
-).split()
+PASS_HEALTH_FIELDS = [name for name in PASS_FIELDS if name not in COUNTED_PASS_FIELDS]
 
 
 def _status_word(session: Session, station_id: str, window: int) -> str:
