@@ -249,7 +249,28 @@ def contact_profile(
         return trajectory_profile(profile, half)
     e_star = effective_modulus(contact.e_w, contact.nu_w, track.e_r, track.nu_r)
     _, b_cur = curvature_sums(wheel.r_w, track.rail_crown_radius, contact.wheel_transverse_radius)
-    return halfspace_profile(profile, cached_fit(profile, wheel, c_h, e_star, b_cur, half))
+    canonical, turn = canonical_wheel(wheel)
+    fit = cached_fit(WheelProfile.from_params(canonical), canonical, c_h, e_star, b_cur, half)
+    return halfspace_profile(profile, replace(fit, phi=fit.phi - turn))
+
+
+CANONICAL_ANGLE = math.pi
+"""Where the first defect of a wheel sits when it is fitted (away from θ = 0, where a fit's
+rotations would wrap)."""
+
+
+def canonical_wheel(wheel: WheelParams) -> tuple[WheelParams, float]:
+    """The wheel turned so that its first defect sits at :data:`CANONICAL_ANGLE`, and the turn
+    Δ [rad]. The half-space's answer depends on the tread's shape, not on where the defect is:
+    a wheel's fit at rotation φ is its canonical wheel's at φ + Δ, so every run of a defect
+    shares one fit, whatever speed or impact position puts its defect at another angle."""
+    if not wheel.defects:
+        return wheel, 0.0
+    turn = CANONICAL_ANGLE - wheel.defects[0].angle
+    defects = tuple(
+        d.model_copy(update={"angle": (d.angle + turn) % TWO_PI}) for d in wheel.defects
+    )
+    return wheel.model_copy(update={"defects": defects}), turn
 
 
 FIT_CACHE_SIZE = 256

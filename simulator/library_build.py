@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from simulator.library_entry import compute_unit, unit_key
+from simulator.library_entry import compute_unit, fit_contacts, fit_identity, unit_key
 from simulator.library_grid import (
     Grid,
     GridError,
@@ -94,6 +94,22 @@ def _run_local(grid_json: str, units: Sequence[Unit], workers: int) -> Iterator[
         finally:
             for fut in running:
                 fut.cancel()
+
+
+def _fit_local(grid_json: str, points: Sequence[GridPoint], workers: int) -> Iterator[float]:
+    """The half-space fits of ``points`` (one per wheel geometry), on local processes."""
+    if workers == 1:
+        for point in points:
+            yield fit_contacts(grid_json, point)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_watch_parent, initargs=(os.getpid(),)
+    ) as pool:
+        yield from pool.map(fit_contacts, [grid_json] * len(points), points)
 
 
 def _run_dask(grid_json: str, units: Sequence[Unit], address: str) -> Iterator[list[Entry]]:
@@ -197,11 +213,12 @@ def build_library(
     with _build_lock(out):
         for tmp in parts.glob(".tmp-*"):
             tmp.unlink(missing_ok=True)
-        keys, unit_of = [], {}
+        keys, unit_of, fit_of = [], {}, {}
         for p in pts:
             case = build_case(grid, p)
             keys.append(entry_key(case, grid))
             unit_of[p] = unit_key(grid, p, case) if share_prefix else (p,)
+            fit_of[p] = fit_identity(case)
         if len(set(keys)) != len(keys):
             raise GridError(f"grid {grid.name}: two points give the same case")
         _parts_from_finished_library(out, grid, set(keys))
@@ -230,6 +247,8 @@ def build_library(
             dynamic_ncols=True,
         )
         todo_points = [p for p, _ in todo]
+        fit_workers = 1 if scheduler else workers
+        fit_s = _fit_first(grid_json, todo_points, fit_of, fit_workers, progress)
         runner = (
             _run_dask(grid_json, units, scheduler)
             if scheduler
@@ -254,7 +273,43 @@ def build_library(
         wall_time_s=time.perf_counter() - started,
         steps=steps,
         size_bytes=size,
+        extra={"fit_s": fit_s} if fit_s else {},
     )
+
+
+def _fit_first(
+    grid_json: str,
+    points: Sequence[GridPoint],
+    fit_of: dict[GridPoint, str | None],
+    workers: int,
+    progress: bool,
+) -> float:
+    """Before the runs: the half-space fit of every wheel geometry the missing points need,
+    once each and in parallel (they are kept on disk, where every run of that geometry reads
+    them), instead of each process fitting every geometry it meets. Returns the fits' CPU
+    seconds (0 where the grid's contact law needs none)."""
+    first: dict[str, GridPoint] = {}
+    for p in points:
+        ident = fit_of[p]
+        if ident is not None:
+            first.setdefault(ident, p)
+    if not first:
+        return 0.0
+    from tqdm import tqdm
+
+    total = 0.0
+    with tqdm(
+        total=len(first),
+        unit="fit",
+        desc="half-space fits",
+        disable=not progress,
+        file=sys.stderr,
+        dynamic_ncols=True,
+    ) as bar:
+        for seconds in _fit_local(grid_json, list(first.values()), workers):
+            total += seconds
+            bar.update(1)
+    return total
 
 
 def _parts_from_finished_library(out: Path, grid: Grid, wanted: set[str]) -> int:

@@ -122,6 +122,26 @@ def compute_entry(grid_json: str, point: GridPoint) -> Entry:
     return extract_entry(result, grid, point, key, time.perf_counter() - started)
 
 
+def fit_contacts(grid_json: str, point: GridPoint) -> float:
+    """Make the half-space fit of one grid point's wheel (kept on disk for the runs that need
+    it, :func:`simulator.solver.prepare_contacts`); returns the seconds it took."""
+    from simulator.solver import prepare_contacts
+
+    started = time.perf_counter()
+    prepare_contacts(build_case(_grid_from_json(grid_json), point))
+    return time.perf_counter() - started
+
+
+def fit_identity(case: Case) -> str | None:
+    """What one point's half-space fit depends on that differs within a grid (its wheel: the
+    radius and the defects); None where the point needs no fit."""
+    if case.contact.law != "halfspace" or not case.wheel.defects:
+        return None
+    from simulator.contact_laws import canonical_wheel
+
+    return canonical_wheel(case.wheel)[0].model_dump_json()
+
+
 def unit_key(grid: Grid, point: GridPoint, case: Case) -> tuple[Any, ...]:
     """Which unit of work a grid point belongs to: on the fast path, the points of one cell
     (speed, load, radius, position) whose wheels have the same contact line (a high scale or a

@@ -28,7 +28,7 @@ class ContactParams(_Model):
         gt=0,
     )
     law: Literal["line", "trajectory", "halfspace"] = Field(
-        "line",
+        "halfspace",
         description=(
             "normal contact law: 'line' (the paper's distributed contact on the raw tread), "
             "'trajectory' (a Hertz spring along the wheel centre's trajectory) or 'halfspace' "

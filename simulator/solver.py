@@ -26,6 +26,7 @@ from simulator.model import (
     SystemModel,
     vehicle_static_deflections,
     wheel_dofs,
+    wheel_hertz_constant,
 )
 from simulator.newmark import BandedCholesky, NewmarkCoefficients
 from simulator.params import Case, WheelSpec
@@ -457,6 +458,27 @@ class _ContactSet:
 
     def advance(self, forces: FloatArray) -> None:
         self.previous, self.forces = self.forces, forces
+
+
+def prepare_contacts(case: Case) -> int:
+    """Make every wheel's contact profile of ``case`` once, so that the half-space fits
+    (:func:`simulator.contact_laws.cached_fit`, kept on disk) are there before the runs that
+    need them: a library build fits each defect geometry once, in parallel, instead of in
+    every process that runs it. Returns how many wheels need a fit (0 for round wheels and the
+    ``line`` and ``trajectory`` laws, which need none)."""
+    fitted = 0
+    for spec in case.wheels:
+        if case.contact.law != "halfspace" or not spec.wheel.defects:
+            continue
+        contact_profile(
+            case.contact,
+            case.track,
+            spec.wheel,
+            wheel_hertz_constant(case, spec.wheel),
+            contact_half_length(case.contact, spec.wheel),
+        )
+        fitted += 1
+    return fitted
 
 
 def _rough(case: Case) -> bool:

@@ -199,3 +199,29 @@ def test_fits_are_kept_on_disk_and_shared(tmp_path: Path) -> None:
         WheelProfile.from_params(other), other, C_H, E_STAR, B_CUR, half, cache_dir=tmp_path
     )
     assert len(list((tmp_path / "halfspace").glob("*.npz"))) == 2
+
+
+@pytest.mark.parametrize("angle", [0.05, 1.3, 4.0])
+def test_a_turned_defect_shares_its_canonical_fit(angle: float) -> None:
+    """The contact profile of a defect at any angle, made from the fit of the same wheel turned
+    to the canonical angle, equals the profile fitted where the defect is: the half-space sees
+    the tread's shape, not where on the wheel it sits (so a library's runs at every speed and
+    impact position share one fit per defect). Near θ = 0 the defect's rotations wrap."""
+    from dataclasses import replace as dc_replace
+
+    from simulator import contact_laws
+
+    wheel = WheelParams(r_w=R_W, defects=(ScaleDefect(height=1.2e-3, length=0.05, angle=angle),))
+    half = contact_half_length(ContactParams(), wheel)
+    profile = WheelProfile.from_params(wheel)
+    direct = contact_laws.halfspace_profile(
+        profile, halfspace_fit(profile, C_H, E_STAR, B_CUR, half)
+    )
+    canonical, turn = contact_laws.canonical_wheel(wheel)
+    assert canonical.defects[0].angle == pytest.approx(contact_laws.CANONICAL_ANGLE)
+    fit = halfspace_fit(WheelProfile.from_params(canonical), C_H, E_STAR, B_CUR, half)
+    shared = contact_laws.halfspace_profile(profile, dc_replace(fit, phi=fit.phi - turn))
+    assert np.abs(direct.table).max() > 1e-4  # the lift is there
+    # the same lift and stiffness at every table point, to the table's and the fit's sampling
+    np.testing.assert_allclose(shared.table, direct.table, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(shared.stiffness, direct.stiffness, rtol=0, atol=1e-3)

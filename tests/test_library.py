@@ -35,14 +35,14 @@ def test_default_grid_is_the_issue_s_grid() -> None:
     grid = load_grid("default")
     points = grid.points()
     kinds = [p.kind for p in points]
-    # 6 speeds × 3 loads × 2 radii × 3 positions = 108 wheels; 12 heights × 3 lengths scales
-    assert kinds.count("healthy") == 108
-    assert kinds.count("scale") == 108 * 12 * 3
-    assert kinds.count("flat") == 108 * 3
-    assert len(points) == 4320
+    # 9 speeds × 3 loads × 2 radii × 3 positions = 162 wheels; 12 heights × 3 lengths scales
+    assert kinds.count("healthy") == 162
+    assert kinds.count("scale") == 162 * 12 * 3
+    assert kinds.count("flat") == 162 * 3
+    assert len(points) == 6480
     heights = sorted({p.height_mm for p in points if p.kind == "scale"})
     assert heights[0] == 0.25 and heights[-1] == 3.0 and len(heights) == 12
-    assert sorted({p.speed_kmh for p in points}) == [20, 40, 60, 80, 100, 120]
+    assert sorted({p.speed_kmh for p in points}) == [10, 20, 40, 60, 80, 100, 120, 140, 160]
     assert sorted({p.position for p in points}) == [0.0, 0.25, 0.5]
     assert len(set(points)) == len(points)
 

@@ -20,7 +20,7 @@ from simulator.library import (
     model_hash,
 )
 
-MAX_BYTES = 25_000_000
+MAX_BYTES = 40_000_000  # issue #20: the shipped library stays within 40 MB
 FLOAT16_REL = 2.0**-10  # two roundings' worth: a recomputed value may round the other way
 
 

@@ -3,7 +3,7 @@
 # explains the window and the sampling.
 name: default
 description: >-
-  Scales 0.25-3 mm x 50/100/150 mm, flats 30/60/90 mm and healthy wheels; 20-120 km/h;
+  Scales 0.25-3 mm x 50/100/150 mm, flats 30/60/90 mm and healthy wheels; 10-160 km/h;
   27/70/115 kN (empty to loaded wagon); R_W 0.44 and 0.48 m; impact over a sleeper, at a
   quarter bay and mid-bay; the scale paper's track (Appendix A).
 
@@ -15,8 +15,10 @@ model:
     n_sleepers: 30
   solver:
     dt: 2.0e-5          # the fast path's validated step (docs/validation.md, "The fast path")
+# The contact is the simulator's default, the elastic half-space's non-Hertzian contact
+# (contact.law: halfspace; docs/validation.md, "The contact law"), fitted once per defect.
 
-speed_kmh: {start: 20, stop: 120, step: 20}
+speed_kmh: [10, 20, 40, 60, 80, 100, 120, 140, 160]   # passenger trains here run up to 160
 load_kn: [27, 70, 115]
 radius_m: [0.44, 0.48]
 position: [0.0, 0.25, 0.5]    # fraction of the impact bay: over a sleeper, quarter bay, mid-bay
