@@ -62,11 +62,15 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.evidence_sets import CALIBRATION_SEED, TEST_SEED
 from detector import analyse
 from detector.passes import Pass
 from detector.recording import PassMetadata, Sensor, Vehicle
@@ -126,12 +130,10 @@ TEST_LIBRARY = ROOT / "tests" / "data" / "assess" / "library-test"
 TRACK_FIELDS = ("k_pad", "c_pad", "k_s01", "k_s12", "k_s23", "k_s34", "c_s34")
 
 
-TEST_SEED = 2025
-"""Seed of the test set (its passes use seeds 2025, 2026, …)."""
-CALIBRATION_SEED = 3025
-"""Seed of the calibration set: the same generator with other seeds (3025, 3026, …; no overlap
-with the test set's), on which the estimator's model-discrepancy term is calibrated
-(benchmarks/calibrate_discrepancy.py). Nothing is ever tuned on the test set."""
+# TEST_SEED (the test set's passes use seeds 2025, 2026, …) and CALIBRATION_SEED (the calibration
+# set: the same generator with seeds 3025, 3026, …, on which the estimator's model-discrepancy
+# term is calibrated by benchmarks/calibrate_discrepancy.py) come from benchmarks/evidence_sets.py,
+# where every set's role is recorded. Nothing is ever tuned on the test set.
 
 
 SET_GENERATOR: dict[str, Any] = {

@@ -1,12 +1,20 @@
 """Calibrate the estimate's model-discrepancy term (σ₀, κ, γ) on the CALIBRATION set.
 
-    python benchmarks/calibrate_discrepancy.py --passes 10 \
-        --out ~/.cache/scalewatch/bench-detector-calibration
+    python benchmarks/calibrate_discrepancy.py \
+        --out ~/.cache/scalewatch/bench-detector-calibration \
+        --records tests/data/assess/discrepancy-records.npz \
+        --json tests/data/assess/discrepancy-calibration.json \
+        --test-records tests/data/assess/test-records.npz --test-out bench-detector-set
 
 The calibration set is benchmarks/bench_detector.py's generator with other seeds
-(``CALIBRATION_SEED`` = 3025, 3026, …; the test set's are 2025, 2026, …): the same kind of
-trains, speeds, loads, scales, flats, sensor errors and ±15 % track, none of the test set's
-wheels. ``--out`` keeps its synthesised passes and reuses them.
+(``CALIBRATION_SEED`` = 3025, 3026, …; the test set's are 2025, 2026, …; both and their sizes in
+benchmarks/evidence_sets.py): the same kind of trains, speeds, loads, scales, flats, sensor errors
+and ±15 % track, none of the test set's wheels. ``--out`` keeps its synthesised passes and reuses
+them. ``--bootstrap N`` refits N resamplings of its passes and prints the parameters' 95 %
+intervals (:func:`detector.calibration.bootstrap_discrepancy`). ``--test-records FILE`` makes the
+same records on the held-out *test* set (``--test-out`` keeps its passes; bench_detector.py's
+``--out`` is the same set) and prints their coverage with the fitted term: those records are
+never fitted, tests/test_calibration.py asserts the 85–95 % coverage on them.
 
 Every pass is assessed with the estimator's settings but the discrepancy term switched off; each
 scaled wheel that the estimate reports as a defect (scale or flat, not ``unknown``) gives a
@@ -27,6 +35,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
 import json
+import multiprocessing as mp
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -36,13 +45,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_detector import CALIBRATION_SEED, TEST_LIBRARY, synthesise_set
+from bench_detector import CALIBRATION_SEED, TEST_LIBRARY, TEST_SEED, synthesise_set
 
+from benchmarks.evidence_sets import named
 from detector import analyse
 from detector.assessment import assess_analysis
 from detector.calibration import (
     PARAMETERS,
     Record,
+    bootstrap_discrepancy,
     coverage,
     fit_discrepancy,
     load_meta,
@@ -80,21 +91,46 @@ class _Recording(Estimator):
         return e
 
 
-def collect(passes: list[Path], est: _Recording) -> list[Record]:
+_EST: _Recording | None = None
+"""The estimator the pool's forked workers inherit (:func:`collect`)."""
+
+
+def _records_of(job: tuple[int, Path]) -> list[Record]:
+    """The records of one pass (``group`` its index in the set)."""
+    group, path = job
+    est = _EST
+    assert est is not None
+    a = analyse(read_pass(path))
+    est.made.clear()
+    rows = assess_analysis(a, library=est)
+    truth = json.loads(path.with_suffix(".json").read_text())
+    out = []
+    for w in pair(rows, truth):
+        e = est.made.get((w.row["vehicle"], w.row["axle"], w.row["side"]))
+        if w.kind != "scale" or e is None or w.row["level"] == "unknown":
+            continue
+        if w.row["defect"] not in ("scale", "flat"):
+            continue
+        out.append(record(e, float(w.row["speed_kmh"]), w.true_height, group=group))
+    return out
+
+
+def collect(passes: list[Path], est: _Recording, workers: int = 1) -> list[Record]:
+    """Every pass's records, in the passes' order (``workers`` forked processes)."""
+    global _EST
+    _EST = est
     records: list[Record] = []
-    for path in passes:
-        a = analyse(read_pass(path))
-        est.made.clear()
-        rows = assess_analysis(a, library=est)
-        truth = json.loads(path.with_suffix(".json").read_text())
-        for w in pair(rows, truth):
-            e = est.made.get((w.row["vehicle"], w.row["axle"], w.row["side"]))
-            if w.kind != "scale" or e is None or w.row["level"] == "unknown":
-                continue
-            if w.row["defect"] not in ("scale", "flat"):
-                continue
-            records.append(record(e, float(w.row["speed_kmh"]), w.true_height))
-        print(f"  {path.stem}: {len(records)} records so far", flush=True)
+    jobs = list(enumerate(passes))
+    if workers > 1:
+        with mp.get_context("fork").Pool(workers) as pool:
+            results = pool.imap(_records_of, jobs)
+            for path, got in zip(passes, results, strict=True):
+                records += got
+                print(f"  {path.stem}: {len(records)} records so far", flush=True)
+    else:
+        for job in jobs:
+            records += _records_of(job)
+            print(f"  {job[1].stem}: {len(records)} records so far", flush=True)
     return records
 
 
@@ -111,11 +147,20 @@ def main() -> None:
     from simulator.library import DEFAULT_LIBRARY, load_library
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--passes", type=int, default=10, help="passes of the calibration set")
+    ap.add_argument(
+        "--passes",
+        type=int,
+        default=named("calibration-set").passes,
+        help="passes of the calibration set (default: benchmarks/evidence_sets.py's)",
+    )
     ap.add_argument("--library", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=Path("bench-detector-calibration"))
     ap.add_argument("--records", type=Path, default=None, help="write the records (.npz)")
     ap.add_argument("--json", type=Path, default=None, help="write the result (.json)")
+    ap.add_argument("--bootstrap", type=int, default=200, help="bootstrap refits (0: none)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="assessing processes")
+    ap.add_argument("--test-records", type=Path, default=None, help="records of the test set")
+    ap.add_argument("--test-out", type=Path, default=Path("bench-detector-set"))
     ap.add_argument(
         "--from-records",
         type=Path,
@@ -136,7 +181,7 @@ def main() -> None:
         est = _Recording(load_library(library), raw)
         print(f"calibration set (seeds from {CALIBRATION_SEED}), library {est.version}")
         passes, _, skipped = synthesise_set(args.passes, args.out, calibration=True)
-        records = collect(passes, est)
+        records = collect(passes, est, args.workers)
         print(f"{len(records)} records from {len(passes)} passes ({skipped} seeds skipped)")
         meta = {
             "calibration_seed": CALIBRATION_SEED,
@@ -159,6 +204,39 @@ def main() -> None:
     print(f"  by speed with:    {by_speed(records, cfg)}")
     sig = cfg.discrepancy_sigma_mm(np.array([0.5, 1.0, 2.0, 3.0]), 60.0)
     print("σ_δ at 60 km/h for 0.5 / 1 / 2 / 3 mm: " + " / ".join(f"{s:.3f}" for s in sig))
+    intervals = bootstrap_discrepancy(records, raw, n=args.bootstrap) if args.bootstrap else {}
+    for name, (lo, hi) in intervals.items():
+        print(
+            f"  95 % bootstrap interval ({args.bootstrap} resamplings of the passes): "
+            f"{name} {lo:.4g} … {hi:.4g}"
+        )
+    test_result: dict[str, Any] = {}
+    if args.test_records:
+        n_test = named("bench-test-set").passes
+        test_est = _Recording(load_library(library), raw)
+        print(f"test set (seeds from {TEST_SEED}, {n_test} passes): never fitted")
+        test_passes, _, test_skipped = synthesise_set(n_test, args.test_out)
+        test_records = collect(test_passes, test_est, args.workers)
+        t0, _ = coverage(test_records, raw)
+        t1, _ = coverage(test_records, cfg)
+        print(
+            f"90 % coverage on the {len(test_records)} TEST records: "
+            f"{t0:.1%} without, {t1:.1%} with"
+        )
+        print(f"  by speed with: {by_speed(test_records, cfg)}")
+        test_meta = {
+            "test_seed": TEST_SEED,
+            "passes": len(test_passes),
+            "skipped": test_skipped,
+            "library": test_est.version,
+            "settings": meta["settings"],
+        }
+        save_records(str(args.test_records), test_records, test_meta)
+        test_result = {
+            "test_records": len(test_records),
+            "test_coverage_without": t0,
+            "test_coverage_with": t1,
+        }
     defaults = {k: getattr(base, k) for k in PARAMETERS}
     if defaults != chosen:
         print(f"NOTE: EstimateConfig's defaults {defaults} differ from this calibration")
@@ -172,6 +250,8 @@ def main() -> None:
             "parameters": chosen,
             "coverage_without": cov0,
             "coverage_with": cov1,
+            "bootstrap": {"resamplings": args.bootstrap, "intervals_95": intervals},
+            **test_result,
         }
         args.json.write_text(json.dumps(result, indent=2) + "\n")
 

@@ -53,6 +53,9 @@ class Record:
     p0: float
     mass: FloatArray
     step_mm: float
+    group: int = -1
+    """The pass the wheel came from (its index in the set; −1 unknown): the bootstrap resamples
+    whole passes, since wheels of one pass share its speed, track and sensors."""
 
     @property
     def centres(self) -> FloatArray:
@@ -60,7 +63,11 @@ class Record:
 
 
 def record(
-    estimate: WheelEstimate, speed_kmh: float, true_mm: float, step_mm: float = 0.01
+    estimate: WheelEstimate,
+    speed_kmh: float,
+    true_mm: float,
+    step_mm: float = 0.01,
+    group: int = -1,
 ) -> Record:
     """A calibration record of an estimate made *without* the discrepancy term."""
     if estimate._cdf is None:
@@ -69,7 +76,7 @@ def record(
     n = max(1, int(math.ceil(float(edges[-1]) / step_mm)))
     b = np.arange(n + 1, dtype=np.float64) * step_mm
     c = cdf_at(edges, cdf, b)
-    return Record(float(speed_kmh), float(true_mm), float(c[0]), np.diff(c), step_mm)
+    return Record(float(speed_kmh), float(true_mm), float(c[0]), np.diff(c), step_mm, group)
 
 
 def rounded(x: float, digits: int = 2) -> float:
@@ -180,6 +187,7 @@ def save_records(path: str, records: Sequence[Record], meta: dict[str, Any] | No
         p0=np.array([r.p0 for r in records]),
         step_mm=np.array([r.step_mm for r in records]),
         lengths=np.array([len(r.mass) for r in records]),
+        group=np.array([r.group for r in records], dtype=np.int64),
         mass=np.concatenate([r.mass for r in records]) if records else np.zeros(0),
     )
 
@@ -194,9 +202,58 @@ def load_records(path: str) -> list[Record]:
     with np.load(path) as z:
         ends = np.cumsum(z["lengths"])
         starts = ends - z["lengths"]
+        groups = z["group"] if "group" in z.files else np.full(len(ends), -1)
         return [
-            Record(float(v), float(t), float(p), z["mass"][a:b].astype(float), float(s))
-            for v, t, p, s, a, b in zip(
-                z["speed_kmh"], z["true_mm"], z["p0"], z["step_mm"], starts, ends, strict=True
+            Record(float(v), float(t), float(p), z["mass"][a:b].astype(float), float(s), int(g))
+            for v, t, p, s, a, b, g in zip(
+                z["speed_kmh"],
+                z["true_mm"],
+                z["p0"],
+                z["step_mm"],
+                starts,
+                ends,
+                groups,
+                strict=True,
             )
         ]
+
+
+def bootstrap_discrepancy(
+    records: Sequence[Record],
+    base: EstimateConfig | None = None,
+    *,
+    n: int = 200,
+    seed: int = 0,
+    level: float = 0.95,
+) -> dict[str, tuple[float, float]]:
+    """Percentile bootstrap intervals (Efron & Tibshirani 1993, ch. 13) of the maximum-likelihood
+    (σ₀, κ, γ) and of σ_δ at 1 mm / 60 km/h and 2 mm / 100 km/h: ``n`` refits on the records of
+    passes drawn with replacement (a cluster bootstrap: a pass's wheels share its speed, track
+    and sensors, so they are not independent; records without a pass count one each)."""
+    base = base or EstimateConfig()
+    groups: dict[int, list[Record]] = {}
+    for i, r in enumerate(records):
+        groups.setdefault(r.group if r.group >= 0 else -1 - i, []).append(r)
+    keys = sorted(groups)
+    rng = np.random.default_rng(seed)
+    draws: dict[str, list[float]] = {
+        name: [] for name in (*PARAMETERS, "sigma_1mm_60", "sigma_2mm_100")
+    }
+    for _ in range(n):
+        pick = rng.choice(len(keys), size=len(keys), replace=True)
+        sample = [r for k in pick for r in groups[keys[k]]]
+        fit = fit_discrepancy(sample, base)
+        cfg = replace(
+            base,
+            discrepancy_mm=fit["discrepancy_mm"],
+            discrepancy_relative=fit["discrepancy_relative"],
+            discrepancy_speed=fit["discrepancy_speed"],
+        )
+        for name in PARAMETERS:
+            draws[name].append(fit[name])
+        draws["sigma_1mm_60"].append(float(cfg.discrepancy_sigma_mm(np.array([1.0]), 60.0)[0]))
+        draws["sigma_2mm_100"].append(float(cfg.discrepancy_sigma_mm(np.array([2.0]), 100.0)[0]))
+    q = ((1 - level) / 2 * 100, (1 + level) / 2 * 100)
+    return {
+        k: (float(np.percentile(v, q[0])), float(np.percentile(v, q[1]))) for k, v in draws.items()
+    }

@@ -2,9 +2,10 @@
 
 The library is the tests' reduced grid (tests/data/assess/library-test.yaml, built by
 tests/data/assess/make_test_set.py: fast path, dt 2e-5 s). Passes: the analysis fixtures
-(tests/data/analysis/), the CI floor test set (tests/data/assess/ci-set-*.mcap, 48 wheels from
-the station's generator), and one small pass synthesised in this session by ``scalewatch synth``
-for the command line.
+(tests/data/analysis/, part of the tuning set: their checks are behaviour, not accuracy
+evidence), the held-out CI test set (tests/data/assess/ci-test-*.mcap, 48 wheels from the
+station's generator, seeds no choice ever looked at: benchmarks/evidence_sets.py), and one small
+pass synthesised in this session by ``scalewatch synth`` for the command line.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ANALYSIS = ROOT / "tests" / "data" / "analysis"
 DATA = ROOT / "tests" / "data" / "assess"
 LIBRARY = DATA / "library-test"
-CI_SETS = sorted(p.stem for p in DATA.glob("ci-set-*.mcap"))
+CI_TEST = sorted(p.stem for p in DATA.glob("ci-test-*.mcap"))
 
 
 @cache
@@ -136,10 +137,13 @@ def test_unassessable_wheels_stay_unknown_with_the_reason() -> None:
     assert r["height_mm"] is None
 
 
-def test_ci_floor_on_the_committed_test_set() -> None:
-    """The regression floor of issue #9: MAE ≤ 0.25 mm, verdict accuracy ≥ 95 % (≥ 40 wheels)."""
+def test_ci_floor_on_the_held_out_test_set() -> None:
+    """The regression floor of issue #9 on the held-out CI test set (issue #29: never the passes
+    a choice was made on): MAE ≤ 0.25 mm, verdict accuracy ≥ 95 %, no false alarm and no missed
+    exceedance (≥ 40 wheels)."""
+    assert CI_TEST == ["ci-test-55", "ci-test-85"]
     wheels = []
-    for name in CI_SETS:
+    for name in CI_TEST:
         _, rows, truth = _assessed(str(DATA / name))
         wheels += pair(rows, truth)
     s = score(wheels)
@@ -148,6 +152,9 @@ def test_ci_floor_on_the_committed_test_set() -> None:
     assert s.mae_mm is not None and s.mae_mm <= 0.25
     assert s.verdict_accuracy is not None and s.verdict_accuracy >= 0.95
     assert s.false_alarm_rate == 0.0
+    limit = {"passenger": 0.5, "freight": 1.0}
+    above = [w for w in wheels if w.true_height > limit[w.truth.get("vehicle_type", "freight")]]
+    assert above and not [w for w in above if w.row["level"] == "ok"]  # no missed exceedance
 
 
 def test_physics_law_rises_with_height_and_speed() -> None:

@@ -4,11 +4,16 @@ Expectations are independent of the code under test: a Gaussian convolved with a
 Gaussian whose variance is the sum; a maximum-likelihood fit on records drawn with a known
 discrepancy finds it again; Lagrange weights reproduce a quadratic; a power law is exact in log
 load. The committed calibration (tests/data/assess/discrepancy-records.npz, from
-benchmarks/calibrate_discrepancy.py on the calibration set) must give the estimator's defaults.
+benchmarks/calibrate_discrepancy.py on the calibration set) must give the estimator's defaults,
+and the held-out test set's records (tests/data/assess/test-records.npz, the same script on the
+benchmark's test set, never fitted) must be covered at 85–95 % by the intervals it gives: that
+is the coverage evidence (issue #29), the calibration records' own coverage only says the fit
+converged.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import replace
@@ -21,8 +26,10 @@ import pytest
 from detector.calibration import (
     PARAMETERS,
     Record,
+    bootstrap_discrepancy,
     coverage,
     fit_discrepancy,
+    load_meta,
     load_records,
     rounded,
     save_records,
@@ -133,17 +140,69 @@ def test_the_fit_finds_a_known_discrepancy_again_and_is_reproducible(tmp_path: P
     assert 0.85 <= cov <= 0.95
 
 
+def test_the_bootstrap_interval_holds_the_known_discrepancy_and_narrows_with_data() -> None:
+    """On records drawn with a known σ_δ (in passes of ten wheels), the bootstrap's 99 % interval
+    of σ_δ holds the truth (two points, two sizes: a 4 % chance of a false failure for an exact
+    interval, one draw fixed by the seed), and four times the records give about half its width
+    (√n)."""
+    truth = replace(
+        EstimateConfig(), discrepancy_mm=0.08, discrepancy_relative=0.06, discrepancy_speed=1.5
+    )
+    off = replace(EstimateConfig(), **OFF)
+    widths = []
+    for n in (160, 640):
+        records = [
+            dataclasses.replace(r, group=i // 10)
+            for i, r in enumerate(_synthetic_records(truth, n=n, seed=11))
+        ]
+        iv = bootstrap_discrepancy(records, off, n=30, seed=3, level=0.99)
+        for key, h, v in (("sigma_1mm_60", 1.0, 60.0), ("sigma_2mm_100", 2.0, 100.0)):
+            want = float(truth.discrepancy_sigma_mm(np.array([h]), v)[0])
+            assert iv[key][0] <= want <= iv[key][1], (n, key, iv[key], want)
+        widths.append(iv["sigma_2mm_100"][1] - iv["sigma_2mm_100"][0])
+    assert 0.3 <= widths[1] / widths[0] <= 0.75
+
+
 @cache
 def _committed() -> tuple[list[Record], dict]:
     records = load_records(str(DATA / "discrepancy-records.npz"))
     return records, json.loads((DATA / "discrepancy-calibration.json").read_text())
 
 
+def _shipped_library_version() -> str:
+    from simulator.library import DEFAULT_LIBRARY
+
+    manifest = json.loads((DEFAULT_LIBRARY / "manifest.json").read_text())
+    return f"{manifest['name']}@{manifest['model_hash'][:12]}"
+
+
+def test_the_records_were_made_with_the_shipped_library() -> None:
+    """Records of another library are no evidence about this one: a rebuilt library needs
+    benchmarks/calibrate_discrepancy.py run again."""
+    _, result = _committed()
+    test_meta = load_meta(str(DATA / "test-records.npz"))
+    assert result["library"] == test_meta["library"] == _shipped_library_version()
+    assert test_meta["settings"] == result["settings"]
+
+
+def test_coverage_on_the_held_out_test_records() -> None:
+    """The 90 % intervals with the calibrated term cover 85–95 % of the held-out test set's true
+    heights (records of every defect the estimate reported on benchmarks/evidence_sets.py's
+    bench-test-set; ≥ 150 of them, so that the binomial spread at 90 % is ≤ 2.5 points)."""
+    records = load_records(str(DATA / "test-records.npz"))
+    assert len(records) >= 150
+    cfg = EstimateConfig()
+    cov, _ = coverage(records, cfg)
+    cov0, _ = coverage(records, replace(cfg, **OFF))
+    print(f"held-out coverage: {cov:.1%} with the term, {cov0:.1%} without ({len(records)})")
+    assert 0.85 <= cov <= 0.95
+
+
 def test_the_committed_calibration_gives_the_estimators_defaults() -> None:
     """Fitting the committed calibration records again gives the committed parameters, and they
     are EstimateConfig's defaults (benchmarks/calibrate_discrepancy.py, two significant digits)."""
     records, result = _committed()
-    assert len(records) == result["records"] >= 100
+    assert len(records) == result["records"] >= 300
     cfg = EstimateConfig()
     # the records were made with the estimator's present settings
     assert result["settings"] == {k: getattr(cfg, k) for k in result["settings"]}
@@ -152,9 +211,18 @@ def test_the_committed_calibration_gives_the_estimators_defaults() -> None:
     fit = fit_discrepancy(records, raw)
     assert {k: rounded(v) for k, v in fit.items()} == result["parameters"]
     assert {k: getattr(cfg, k) for k in PARAMETERS} == result["parameters"]
+    # σ_δ itself (σ₀ and κ trade off against each other; their own intervals are wide) lies
+    # inside its committed 95 % bootstrap interval
+    intervals = result["bootstrap"]["intervals_95"]
+    assert result["bootstrap"]["resamplings"] >= 100
+    found = replace(raw, **fit)
+    for key, h, v in (("sigma_1mm_60", 1.0, 60.0), ("sigma_2mm_100", 2.0, 100.0)):
+        lo, hi = intervals[key]
+        assert lo <= float(found.discrepancy_sigma_mm(np.array([h]), v)[0]) <= hi, key
+    # in-sample: the fit did what it is for (the evidence is the held-out test above)
     cov0, _ = coverage(records, raw)
     cov1, _ = coverage(records, cfg)
-    assert cov1 > cov0 and 0.85 <= cov1 <= 0.95
+    assert cov1 > cov0
 
 
 def test_load_weights() -> None:

@@ -4,7 +4,7 @@
 # and again one circumference (3.007 m) later.
 name: three-scales-one-rail
 description: One loaded freight wagon at 70 km/h; three left wheels with scales striking together twice.
-seed: 21
+seed: 24
 speed: {speed_kmh: 70}
 train:
   train_id: SIM-THREE-SCALES

@@ -1,8 +1,8 @@
-# The CI floor test set (tests/test_assessment.py): a generator train of three freight wagons
+# The tuning set (benchmarks/evidence_sets.py): a generator train of three freight wagons
 # at 55 km/h, off the test library's speed grid; loads, radii, orientations and defects drawn
 # from the seed (half the wheels defective, scales 0.2-2.8 mm x 50-150 mm, some flats).
-name: ci-set-55
-description: CI floor test set, 3 freight wagons at 55 km/h, half the wheels defective.
+name: tuning-set-55
+description: Tuning set (correlation_s, model errors, residual threshold were set on it), 3 freight wagons at 55 km/h, half the wheels defective.
 seed: 14
 speed: {speed_kmh: 55}
 generator:
