@@ -85,10 +85,22 @@ class _Recording(Estimator):
         super().__init__(*args, **kwargs)
         self.made: dict[tuple[int, int, str], WheelEstimate] = {}
 
-    def estimate(self, wheel: Any, analysis: Any, *, radius_m: float | None = None) -> Any:
-        e = super().estimate(wheel, analysis, radius_m=radius_m)
+    def _keep(self, wheel: Any, e: WheelEstimate) -> WheelEstimate:
         self.made[(wheel.vehicle, wheel.axle, wheel.side)] = e
         return e
+
+    # every way detector.assessment.assess_analysis gets a wheel's estimate
+    def estimate(self, wheel: Any, analysis: Any, *, radius_m: float | None = None) -> Any:
+        return self._keep(wheel, super().estimate(wheel, analysis, radius_m=radius_m))
+
+    def estimate_alone(self, wheel: Any, analysis: Any, *, radius_m: float | None = None) -> Any:
+        return self._keep(wheel, super().estimate_alone(wheel, analysis, radius_m=radius_m))
+
+    def joint_estimates(self, analysis: Any, pairs: Any = None) -> Any:
+        joint = super().joint_estimates(analysis, pairs)
+        for index, e in joint.items():
+            self._keep(analysis.wheels[index], e)
+        return joint
 
 
 _EST: _Recording | None = None
@@ -105,6 +117,8 @@ def _records_of(job: tuple[int, Path]) -> list[Record]:
     rows = assess_analysis(a, library=est)
     truth = json.loads(path.with_suffix(".json").read_text())
     out = []
+    if not est.made:
+        raise RuntimeError(f"{path.name}: the assessment made no estimate this script saw")
     for w in pair(rows, truth):
         e = est.made.get((w.row["vehicle"], w.row["axle"], w.row["side"]))
         if w.kind != "scale" or e is None or w.row["level"] == "unknown":

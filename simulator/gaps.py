@@ -6,10 +6,17 @@ sleeper (``rail_sleeper``) or the spring and damper between the sleeper and its 
 nonlinear force on its two DOFs. With Δ the compression of the link (displacements down
 positive: Δ = q_upper − q_lower) and g its gap,
 
-    f = max(0, k·(Δ − g) + c·Δ̇)   while Δ > g,   f = 0   while Δ ≤ g,
+    f = max(0, k·δ + c·r(δ)·Δ̇)   while δ = Δ − g > 0,   f = 0   while δ ≤ 0,
+    r(δ) = min(1, δ / δ_r),
 
 a compression spring that engages once the gap has closed, with a damper that acts only while
-it is closed and never lets the link pull (the same clipping as the contact's damping). The link
+it is closed and never lets the link pull (the same clipping as the contact's damping). The
+damper comes in over the first δ_r = 10 µm of closure (``DAMPING_RAMP``): a Kelvin–Voigt link
+would jump from 0 to c·Δ̇ at the instant it closes, the unphysical force at first touch that
+Hunt & Crossley (1975, J. Appl. Mech. 42, 440–445) removed by damping in proportion to the
+penetration, and a jump the Newton–Raphson of a step cannot converge on (it cycles between the
+open and the closed link). 10 µm is a thirtieth of a pad's static compression under a wheel
+(about 0.3 mm), so a closed link has its full damping. The link
 pushes the upper DOF up (−f) and the lower one down (+f). Its DOFs are constant, so the solver
 keeps them in the nonlinear set S of every step (docs/model.md, §4).
 """
@@ -28,6 +35,8 @@ from simulator.track import TrackLayout, support_factors
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+DAMPING_RAMP = 1e-5
+"""δ_r [m]: the closure over which a gapped link's damper comes in (module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -98,8 +107,10 @@ class GapLinks:
     def _forces(
         self, compression: FloatArray, rate: FloatArray
     ) -> tuple[FloatArray, NDArray[np.bool_]]:
-        trial = self.stiffness * (compression - self.gap) + self.damping * rate
-        active = (compression > self.gap) & (trial > 0.0)
+        closure = compression - self.gap
+        ramp = np.clip(closure / DAMPING_RAMP, 0.0, 1.0)
+        trial = self.stiffness * closure + self.damping * ramp * rate
+        active = (closure > 0.0) & (trial > 0.0)
         return np.where(active, trial, 0.0), active
 
     def evaluate(
@@ -110,12 +121,18 @@ class GapLinks:
 
         ``c_v`` is ∂q̇/∂q of the integrator (γ/(βΔt) for Newmark; 0 for a static solve).
         """
-        f, active = self._forces(q_g[self.up] - q_g[self.lo], v_g[self.up] - v_g[self.lo])
+        compression = q_g[self.up] - q_g[self.lo]
+        rate = v_g[self.up] - v_g[self.lo]
+        f, active = self._forces(compression, rate)
         n = len(self.dofs)
         forces = np.zeros(n)
         np.add.at(forces, self.up, -f)
         np.add.at(forces, self.lo, f)
-        slope = np.where(active, self.stiffness + c_v * self.damping, 0.0)
+        closure = compression - self.gap
+        ramping = closure < DAMPING_RAMP
+        ramp = np.where(ramping, closure / DAMPING_RAMP, 1.0)
+        d_closure = self.stiffness + np.where(ramping, self.damping * rate / DAMPING_RAMP, 0.0)
+        slope = np.where(active, d_closure + c_v * self.damping * ramp, 0.0)
         jac = np.zeros((n, n))
         np.add.at(jac, (self.up, self.up), -slope)
         np.add.at(jac, (self.lo, self.lo), -slope)

@@ -36,6 +36,8 @@ from simulator.track import rail_shear_parameter
 from simulator.wheel import WheelProfile
 
 FloatArray = NDArray[np.float64]
+MAX_HALVINGS = 8
+"""Newton–Raphson: times a step that does not lower the residual is halved before the next one."""
 IntArray = NDArray[np.int64]
 
 
@@ -336,6 +338,9 @@ class Simulation:
         q_old, v_old, a_old = q[dofs], v[dofs], a[dofs]
         q_s = q_star[dofs] + flexibility @ cset.guess()
         tol = self.case.solver.tolerance
+        last: tuple[FloatArray, float] | None = None  # the last full step's start and residual
+        step: FloatArray = np.zeros(len(dofs))
+        halvings = 0
         for _ in range(self.case.solver.max_iterations):
             qdot_s = nm.velocity(q_s, q_old, v_old, a_old)
             states = [
@@ -348,13 +353,24 @@ class Simulation:
                 g_forces, g_jac = gaps.evaluate(q_s[gi], qdot_s[gi], nm.a1)
                 forces[gi] += g_forces
             residual = q_s - q_star[dofs] - flexibility @ forces
-            if np.max(np.abs(residual) * scale) < tol:
+            norm = float(np.max(np.abs(residual) * scale))
+            if norm < tol:
                 return states, forces
+            if last is not None and norm >= last[1] and halvings < MAX_HALVINGS:
+                # no decrease: back along the last step (backtracking; a piecewise-linear
+                # law, a gap closing or the half-space's table, can make full steps cycle)
+                step *= 0.5
+                halvings += 1
+                q_s = last[0] - step
+                continue
+            halvings = 0
             jacobian = cset.gather_jacobian(states)
             if gaps is not None and gi is not None:
                 jacobian[np.ix_(gi, gi)] += g_jac
             tangent = np.eye(len(dofs)) - flexibility @ jacobian
-            q_s = q_s - np.linalg.solve(tangent, residual)
+            step = np.asarray(np.linalg.solve(tangent, residual), dtype=np.float64)
+            last = (q_s, norm)
+            q_s = q_s - step
         raise ConvergenceError(
             f"Newton–Raphson did not converge in {self.case.solver.max_iterations} iterations "
             f"(|residual| = {np.max(np.abs(residual) * scale):.3e} m); try a smaller dt"

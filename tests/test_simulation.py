@@ -179,9 +179,15 @@ def test_static_equilibrium_with_a_flat_under_the_wheel(flat: FlatDefect) -> Non
     assert q[3] - round_wheel[3] > 0.5 * flat.length**2 / (16 * case.wheel.r_w)
 
 
-def test_start_is_in_equilibrium_when_a_scale_is_already_in_contact() -> None:
-    """The static state is solved for the rolling wheel the run starts with: no start-up jolt."""
+@pytest.mark.parametrize("law", ["halfspace", "line"])
+def test_start_is_in_equilibrium_when_a_scale_is_already_in_contact(law: str) -> None:
+    """The static state is solved for the rolling wheel the run starts with: no start-up jolt.
+    The wheel rests on the scale, so it sits higher than a wheel whose scale is away from the
+    rail, by a good part of the scale's 2 mm; with the line contact the elements under the
+    scale, ahead of the wheel centre, carry the load (the half-space carries it as an equivalent
+    lift of the nominal tread, docs/model.md §2, so its elements are centred)."""
     case = paper_case(impact_time=0.0035, duration=0.0005)
+    case = case.model_copy(update={"contact": case.contact.model_copy(update={"law": law})})
     sim = Simulation.build(case)
     q = sim.static_equilibrium()
     omega = sim.steady_rolling_speed(q)
@@ -190,8 +196,12 @@ def test_start_is_in_equilibrium_when_a_scale_is_already_in_contact() -> None:
     rolling = np.zeros(len(geom.dofs))
     rolling[1] = omega
     state = sim.contact.evaluate(geom, q[geom.dofs], rolling, 0.0)
-    xi = sim.contact.xi_elements
-    assert state.element_force @ xi / state.normal_force > 0.01  # carried by the scale ahead
+    away = paper_case(impact_time=0.04, duration=0.0005)
+    away = away.model_copy(update={"contact": away.contact.model_copy(update={"law": law})})
+    assert Simulation.build(away).static_equilibrium()[3] - q[3] > 0.5e-3  # lifted (w down +)
+    if law == "line":
+        xi = sim.contact.xi_elements
+        assert state.element_force @ xi / state.normal_force > 0.01  # carried by the scale ahead
     residual = sim.model.stiffness @ q - sim.model.gravity
     residual[geom.dofs] -= state.forces
     residual[4] = 0.0  # the rotation: steady rolling, checked below
