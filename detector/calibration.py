@@ -79,10 +79,15 @@ def record(
     return Record(float(speed_kmh), float(true_mm), float(c[0]), np.diff(c), step_mm, group)
 
 
+ZERO_BELOW = 1e-6
+"""A fitted parameter below this is 0: the fit works on the parameters' logarithms and cannot
+reach 0 itself, so a term the records do not need ends at the optimiser's floor (1e-13 or so)."""
+
+
 def rounded(x: float, digits: int = 2) -> float:
     """``x`` to ``digits`` significant digits (what the estimator's config carries: a library
-    rebuild that moves signatures by 1e-4 must not move it)."""
-    if x == 0 or not math.isfinite(x):
+    rebuild that moves signatures by 1e-4 must not move it); 0 below :data:`ZERO_BELOW`."""
+    if abs(x) < ZERO_BELOW or not math.isfinite(x):
         return 0.0
     return round(x, digits - 1 - int(math.floor(math.log10(abs(x)))))
 

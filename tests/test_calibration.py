@@ -225,6 +225,13 @@ def test_the_committed_calibration_gives_the_estimators_defaults() -> None:
     assert cov1 > cov0
 
 
+def test_rounding_keeps_two_digits_and_zeroes_the_optimisers_floor() -> None:
+    """Two significant digits (1.2345e-2 → 0.012, 0.5609 → 0.56); a parameter the fit drove to
+    its logarithmic floor (2.6e-13) is 0, not 2.6e-13."""
+    assert rounded(0.012345) == 0.012 and rounded(0.5609) == 0.56 and rounded(3.26) == 3.3
+    assert rounded(2.65e-13) == 0.0 and rounded(float("nan")) == 0.0
+
+
 def test_load_weights() -> None:
     loads = np.array([27.0, 70.0, 115.0])
     for method in ("linear", "log", "quadratic"):
