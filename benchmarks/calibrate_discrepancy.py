@@ -225,19 +225,15 @@ def main() -> None:
             f"{name} {lo:.4g} … {hi:.4g}"
         )
     test_result: dict[str, Any] = {}
-    if args.test_records:
+    if args.test_records and args.from_records:
+        test_records = load_records(str(args.test_records))  # made by an earlier run
+        print(f"{len(test_records)} TEST records of {args.test_records}: never fitted")
+    elif args.test_records:
         n_test = named("bench-test-set").passes
         test_est = _Recording(load_library(library), raw)
         print(f"test set (seeds from {TEST_SEED}, {n_test} passes): never fitted")
         test_passes, _, test_skipped = synthesise_set(n_test, args.test_out)
         test_records = collect(test_passes, test_est, args.workers)
-        t0, _ = coverage(test_records, raw)
-        t1, _ = coverage(test_records, cfg)
-        print(
-            f"90 % coverage on the {len(test_records)} TEST records: "
-            f"{t0:.1%} without, {t1:.1%} with"
-        )
-        print(f"  by speed with: {by_speed(test_records, cfg)}")
         test_meta = {
             "test_seed": TEST_SEED,
             "passes": len(test_passes),
@@ -246,6 +242,14 @@ def main() -> None:
             "settings": meta["settings"],
         }
         save_records(str(args.test_records), test_records, test_meta)
+    if args.test_records:
+        t0, _ = coverage(test_records, raw)
+        t1, _ = coverage(test_records, cfg)
+        print(
+            f"90 % coverage on the {len(test_records)} TEST records: "
+            f"{t0:.1%} without, {t1:.1%} with"
+        )
+        print(f"  by speed with: {by_speed(test_records, cfg)}")
         test_result = {
             "test_records": len(test_records),
             "test_coverage_without": t0,

@@ -85,16 +85,17 @@ class EstimateConfig:
     """The height prior is open above the library's highest scale: it continues, with the same
     density, this far beyond it, the signatures extrapolated linearly from the library's two
     highest heights [mm]. The report says when the interval reaches past the library's top."""
-    discrepancy_mm: float = 0.0099
+    discrepancy_mm: float = 0.0045
     """Model discrepancy (Kennedy & O'Hagan 2001, doi:10.1111/1467-9868.00294) in height:
     the true height of a defect is the library's height plus δ ~ N(0, σ_δ²), σ_δ = √(σ₀² +
     (κ h)²) × (1 + γ max(0, v − v_ref) / 100 km/h). σ₀ [mm] (calibrated on the calibration set,
     benchmarks/calibrate_discrepancy.py; docs/detector.md gives the values and the data)."""
-    discrepancy_relative: float = 0.039
+    discrepancy_relative: float = 0.052
     """κ of the model discrepancy: its part proportional to the height."""
-    discrepancy_speed: float = 0.56
+    discrepancy_speed: float = 0.0
     """γ of the model discrepancy: its growth with speed above ``discrepancy_speed_ref_kmh``
-    (per 100 km/h)."""
+    (per 100 km/h). 0 since the half-space library (issue #28): the calibration set's records do
+    not need it (maximum likelihood 3e-13, 95 % interval 0–2.0)."""
     discrepancy_speed_ref_kmh: float = 60.0
     """v_ref of the model discrepancy [km/h]."""
     discrepancy_step_mm: float = 0.01
