@@ -16,6 +16,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,18 +66,26 @@ def _watch_parent(parent: int) -> None:
 Unit = Sequence[GridPoint]
 
 
+def _local_pool(workers: int) -> ProcessPoolExecutor:
+    """``workers`` spawned processes that end with this one (:func:`_watch_parent`)."""
+    import multiprocessing
+
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_watch_parent,
+        initargs=(os.getpid(),),
+    )
+
+
 def _run_local(grid_json: str, units: Sequence[Unit], workers: int) -> Iterator[list[Entry]]:
     if workers == 1:
         for unit in units:
             yield compute_unit(grid_json, unit)
         return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, Future, wait
 
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=_watch_parent, initargs=(os.getpid(),)
-    ) as pool:
+    with _local_pool(workers) as pool:
         todo = iter(units)
         running: set[Future[list[Entry]]] = set()
         try:
@@ -102,13 +111,7 @@ def _fit_local(grid_json: str, points: Sequence[GridPoint], workers: int) -> Ite
         for point in points:
             yield fit_contacts(grid_json, point)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=_watch_parent, initargs=(os.getpid(),)
-    ) as pool:
+    with _local_pool(workers) as pool:
         yield from pool.map(fit_contacts, [grid_json] * len(points), points)
 
 
