@@ -70,7 +70,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.evidence_sets import CALIBRATION_SEED, TEST_SEED
+from benchmarks.evidence_sets import CALIBRATION_SEED, TEST_SEED, named
 from detector import analyse
 from detector.passes import Pass
 from detector.recording import PassMetadata, Sensor, Vehicle
@@ -181,13 +181,15 @@ def test_set_scenarios(
     return out
 
 
+SIXTY_AXLE_SEED = named("sixty-axle").first_seed
+
 SIXTY_AXLE_DYNAMIC = {
     "name": "sixty-axles-defects",
     "description": "15 freight wagons at 60 km/h, one wheel in ten defective (scales, flats)",
-    "seed": 60,
+    "seed": SIXTY_AXLE_SEED,
     "speed": {"speed_kmh": 60},
     "station": {"sensors": {"noise_kn": 0.8, "gain_error": 0.03}},
-    "generator": SET_GENERATOR | {"seed": 60, "wagons": 15, "defect_fraction": 0.1},
+    "generator": SET_GENERATOR | {"seed": SIXTY_AXLE_SEED, "wagons": 15, "defect_fraction": 0.1},
 }
 """The 60-axle pass of the assessment-speed goal: the virtual station's dynamic run of a whole
 train with defects (a real train seldom has one wheel in ten defective: a heavy case)."""

@@ -230,15 +230,14 @@ def main() -> None:
         print(f"{len(test_records)} TEST records of {args.test_records}: never fitted")
     elif args.test_records:
         n_test = named("bench-test-set").passes
-        test_est = _Recording(load_library(library), raw)
         print(f"test set (seeds from {TEST_SEED}, {n_test} passes): never fitted")
         test_passes, _, test_skipped = synthesise_set(n_test, args.test_out)
-        test_records = collect(test_passes, test_est, args.workers)
+        test_records = collect(test_passes, est, args.workers)  # the calibration's estimator
         test_meta = {
             "test_seed": TEST_SEED,
             "passes": len(test_passes),
             "skipped": test_skipped,
-            "library": test_est.version,
+            "library": est.version,
             "settings": meta["settings"],
         }
         save_records(str(args.test_records), test_records, test_meta)

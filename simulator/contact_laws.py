@@ -254,6 +254,11 @@ def contact_profile(
     return halfspace_profile(profile, replace(fit, phi=fit.phi - turn))
 
 
+def needs_halfspace_fit(contact: ContactParams, wheel: WheelParams) -> bool:
+    """Whether this wheel's contact is the half-space's fit (a round wheel's is Hertz's law)."""
+    return contact.law == "halfspace" and bool(wheel.defects)
+
+
 CANONICAL_ANGLE = math.pi
 """Where the first defect of a wheel sits when it is fitted (away from θ = 0, where a fit's
 rotations would wrap)."""

@@ -106,12 +106,13 @@ class GapLinks:
 
     def _forces(
         self, compression: FloatArray, rate: FloatArray
-    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+    ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+        """Each link's force, whether it acts, and its damper's share r(δ)."""
         closure = compression - self.gap
         ramp = np.clip(closure / DAMPING_RAMP, 0.0, 1.0)
         trial = self.stiffness * closure + self.damping * ramp * rate
         active = (closure > 0.0) & (trial > 0.0)
-        return np.where(active, trial, 0.0), active
+        return np.where(active, trial, 0.0), active, ramp
 
     def evaluate(
         self, q_g: FloatArray, v_g: FloatArray, c_v: float
@@ -121,17 +122,14 @@ class GapLinks:
 
         ``c_v`` is ∂q̇/∂q of the integrator (γ/(βΔt) for Newmark; 0 for a static solve).
         """
-        compression = q_g[self.up] - q_g[self.lo]
         rate = v_g[self.up] - v_g[self.lo]
-        f, active = self._forces(compression, rate)
+        f, active, ramp = self._forces(q_g[self.up] - q_g[self.lo], rate)
         n = len(self.dofs)
         forces = np.zeros(n)
         np.add.at(forces, self.up, -f)
         np.add.at(forces, self.lo, f)
-        closure = compression - self.gap
-        ramping = closure < DAMPING_RAMP
-        ramp = np.where(ramping, closure / DAMPING_RAMP, 1.0)
-        d_closure = self.stiffness + np.where(ramping, self.damping * rate / DAMPING_RAMP, 0.0)
+        # ∂f/∂δ gains c·Δ̇/δ_r while the damper comes in (r < 1)
+        d_closure = self.stiffness + np.where(ramp < 1.0, self.damping * rate / DAMPING_RAMP, 0.0)
         slope = np.where(active, d_closure + c_v * self.damping * ramp, 0.0)
         jac = np.zeros((n, n))
         np.add.at(jac, (self.up, self.up), -slope)

@@ -135,9 +135,10 @@ def fit_contacts(grid_json: str, point: GridPoint) -> float:
 def fit_identity(case: Case) -> str | None:
     """What one point's half-space fit depends on that differs within a grid (its wheel: the
     radius and the defects); None where the point needs no fit."""
-    if case.contact.law != "halfspace" or not case.wheel.defects:
+    from simulator.contact_laws import canonical_wheel, needs_halfspace_fit
+
+    if not needs_halfspace_fit(case.contact, case.wheel):
         return None
-    from simulator.contact_laws import canonical_wheel
 
     return canonical_wheel(case.wheel)[0].model_dump_json()
 

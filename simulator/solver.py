@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from simulator.contact import ContactState, LineContact, StepGeometry, contact_half_length
-from simulator.contact_laws import contact_profile
+from simulator.contact_laws import contact_profile, needs_halfspace_fit
 from simulator.model import (
     CONTACT_MASS,
     ROTATION,
@@ -36,9 +36,9 @@ from simulator.track import rail_shear_parameter
 from simulator.wheel import WheelProfile
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 MAX_HALVINGS = 8
 """Newton–Raphson: times a step that does not lower the residual is halved before the next one."""
-IntArray = NDArray[np.int64]
 
 
 class ConvergenceError(RuntimeError):
@@ -484,7 +484,7 @@ def prepare_contacts(case: Case) -> int:
     ``line`` and ``trajectory`` laws, which need none)."""
     fitted = 0
     for spec in case.wheels:
-        if case.contact.law != "halfspace" or not spec.wheel.defects:
+        if not needs_halfspace_fit(case.contact, spec.wheel):
             continue
         contact_profile(
             case.contact,

@@ -26,12 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from ..evidence_sets import SECOND_MODEL_SEED
+from ..evidence_sets import SECOND_MODEL_SEED, named
 from .profile import Defect
 from .station import PassSpec, WagonSpec
 
 SEED = SECOND_MODEL_SEED
-PASSES = 18
+PASSES = named("second-model").passes
 SPEED_BANDS_KMH = ((10.0, 50.0), (50.0, 80.0), (80.0, 160.0))
 """Pass i draws its speed uniformly in band i mod 3 (so every band of the figures is filled)."""
 
